@@ -1,0 +1,1 @@
+"""Drake diagrams of falls: each ``Make*`` function builds and returns one."""

@@ -1,0 +1,172 @@
+"""The fall diagram: plant + scene, push, joint servos, a controller, monitors and logs.
+
+``MakeFallDiagram(scenario, controller)`` returns a built diagram and the handles a script
+needs (the plant, the loggers, the initial state). The diagram owns the rates: the plant
+steps at ``scenario.plant.time_step_s`` (1 ms), the servos run at every plant step, the
+controllers at their own periods (5 ms, and 15 ms for the planner).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.geometry import Meshcat, MeshcatVisualizer, MeshcatVisualizerParams, Role
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
+
+from diagrams.controllers import CONTROLLERS, add_controller
+from fallctl.config import Scenario
+from fallctl.errors import ScenarioError
+from fallctl.robot import ROBOT
+from fallctl.scene import Scene, add_scene, initial_state, set_pose
+from fallctl.systems.monitors import ComMonitor, ContactMonitor
+from fallctl.systems.push import PushSystem
+from fallctl.systems.servo import JointServo
+
+TORSO_BODY = "CHEST_Y_LINK"  # the robot table's torso: the push acts on its back
+
+# Logged signals: name -> (unit, description).
+SIGNALS = {
+    "state": ("rad, m, rad/s, m/s", "plant state [q; v]"),
+    "tau_commanded": ("N m", "servo torque before saturation, table joint order"),
+    "tau_applied": ("N m", "servo torque after saturation, table joint order"),
+    "limb_forces": ("N", "environment force on lh, rh, lf, rf (x, y, z each), world"),
+    "limb_touch": ("1", "limb contact geometry touching the environment (lh, rh, lf, rf)"),
+    "wall_touch": ("1", "limb touching the wall (lh, rh, lf, rf)"),
+    "strike_forces": ("N", "force norm on non-limb bodies: arm, leg, trunk, head"),
+    "com_position": ("m", "CoM position, world"),
+    "com_velocity": ("m/s", "CoM velocity, world"),
+    "com_momentum": ("kg m/s", "CoM linear momentum, world"),
+    "push_force": ("N", "push force, world"),
+}
+
+
+@dataclass
+class FallDiagram:
+    """A built fall diagram and its handles."""
+
+    diagram: Diagram
+    scene: Scene
+    scenario: Scenario
+    controller: str
+    loggers: dict[str, VectorLogSink]
+    x0: np.ndarray
+    push: PushSystem
+    visualizer: MeshcatVisualizer | None = None
+    extras: dict = field(default_factory=dict)
+
+    def create_context(self):
+        """A diagram context at the scenario's initial state."""
+        context = self.diagram.CreateDefaultContext()
+        plant_context = self.scene.plant.GetMyMutableContextFromRoot(context)
+        self.scene.plant.SetPositionsAndVelocities(plant_context, self.x0)
+        return context
+
+    def logs(self, context) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """Every logged signal as (times [s], samples (T, k))."""
+        out = {}
+        for name, sink in self.loggers.items():
+            log = sink.FindLog(context)
+            out[name] = (log.sample_times().copy(), log.data().T.copy())
+        return out
+
+
+def MakeFallDiagram(
+    scenario: Scenario,
+    controller: str = "pd",
+    *,
+    meshcat: Meshcat | None = None,
+    model_path=None,
+    log_period_s: float | None = None,
+) -> FallDiagram:
+    """Build the fall of ``scenario`` under ``controller`` (one of ``CONTROLLERS``).
+
+    ``meshcat``: when given, a MeshcatVisualizer (illustration role) is added so the run
+    can be recorded. ``log_period_s``: logging period, default the plant step.
+    """
+    if controller not in CONTROLLERS:
+        raise ScenarioError(
+            f"unknown controller '{controller}'; valid controllers: {', '.join(CONTROLLERS)}"
+        )
+    scenario.validate()
+    builder = DiagramBuilder()
+    scene = add_scene(builder, scenario, model_path)
+    plant = scene.plant
+    x0 = initial_state(scene, scenario)
+
+    torso = plant.GetBodyByName(TORSO_BODY)
+    direction = np.asarray(scenario.push.direction, float)
+    push = builder.AddNamedSystem(
+        "push",
+        PushSystem(
+            torso.index(),
+            scenario.push.point_m,
+            scenario.push.force_N * direction / np.linalg.norm(direction),
+            scenario.push.start_s,
+            scenario.push.duration_s,
+        ),
+    )
+    builder.Connect(
+        push.GetOutputPort("push.spatial_force"), plant.get_applied_spatial_force_input_port()
+    )
+
+    servo = builder.AddNamedSystem(
+        "servo", JointServo(scene.robot, plant.num_positions(), plant.num_velocities())
+    )
+    builder.Connect(plant.get_state_output_port(), servo.GetInputPort("robot.state"))
+    builder.Connect(servo.GetOutputPort("robot.actuation"), plant.get_actuation_input_port())
+
+    contact = builder.AddNamedSystem(
+        "contact_monitor",
+        ContactMonitor(plant, scene.scene_graph, ROBOT, scene.environment_geometries),
+    )
+    builder.Connect(
+        plant.get_contact_results_output_port(), contact.GetInputPort("contact_results")
+    )
+    com = builder.AddNamedSystem("com_monitor", ComMonitor(plant))
+    builder.Connect(plant.get_state_output_port(), com.GetInputPort("robot.state"))
+
+    context = plant.CreateDefaultContext()
+    plant.SetPositionsAndVelocities(context, x0)
+    extras = add_controller(
+        controller,
+        builder,
+        scene,
+        scenario,
+        x0,
+        servo.GetInputPort("servo.command"),
+        {"contact": contact, "com": com, "plant_context": context},
+    )
+
+    period = log_period_s or scenario.plant.time_step_s
+    ports = {
+        "state": plant.get_state_output_port(),
+        "tau_commanded": servo.GetOutputPort("robot.tau_commanded"),
+        "tau_applied": servo.GetOutputPort("robot.tau_applied"),
+        "limb_forces": contact.GetOutputPort("contact.limb_forces"),
+        "limb_touch": contact.GetOutputPort("contact.limb_touch"),
+        "wall_touch": contact.GetOutputPort("contact.wall_touch"),
+        "strike_forces": contact.GetOutputPort("contact.strike_forces"),
+        "com_position": com.GetOutputPort("com.position"),
+        "com_velocity": com.GetOutputPort("com.velocity"),
+        "com_momentum": com.GetOutputPort("com.momentum"),
+        "push_force": push.GetOutputPort("push.force_W"),
+    }
+    ports.update(extras.pop("log_ports", {}))
+    loggers = {name: LogVectorOutput(port, builder, period) for name, port in ports.items()}
+
+    visualizer = None
+    if meshcat is not None:
+        visualizer = MeshcatVisualizer.AddToBuilder(
+            builder,
+            scene.scene_graph,
+            meshcat,
+            MeshcatVisualizerParams(role=Role.kIllustration, publish_period=1 / 60),
+        )
+    diagram = builder.Build()
+    diagram.set_name(f"fall[{scenario.name}, {controller}]")
+    return FallDiagram(diagram, scene, scenario, controller, loggers, x0, push, visualizer, extras)
+
+
+__all__ = ["MakeFallDiagram", "FallDiagram", "SIGNALS", "set_pose"]
