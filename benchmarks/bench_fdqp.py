@@ -1,0 +1,145 @@
+"""Benchmark of the FDQP (fallctl.fdqp): solve time per solver option, fresh build vs update.
+
+Run: python benchmarks/bench_fdqp.py [--n 300]
+
+Four-contact wall-like case (39 kg, sdot0 = (1, 0, -0.3) m/s): feet are friction pyramids
+truncated by a box, hands box needles along the arm; vertices are jittered by 1 % at every
+call, as the polytopes of a falling robot change from tick to tick. A second case trims the
+foot polytopes with random halfspaces and adds points to the hand needles to reach ~20 points
+per limb, the vertex count of the real torque-limited polytopes (the FDQP accepts any point
+set; interior points only add variables). "in solvers" is ForceDistribution.solve_time
+(coefficient updates + Solve calls); "update+solve" the whole ForceDistributionQP.solve call.
+"""
+
+import argparse
+import time
+
+import cdd
+import numpy as np
+
+from fallctl.fdqp import FdqpConfig, ForceDistributionQP, max_absorbable_k
+
+M, SDOT0 = 39.0, np.array([1.0, 0.0, -0.3])
+
+
+def frame(normal):
+    n = np.asarray(normal, float) / np.linalg.norm(normal)
+    t1 = np.cross(n, [0.0, 1.0, 0.0])
+    t1 /= np.linalg.norm(t1)
+    return n, t1, np.cross(n, t1)
+
+
+def h_to_v(A, b):
+    mat = cdd.matrix_from_array(np.hstack([b[:, None], -A]), rep_type=cdd.RepType.INEQUALITY)
+    return np.array(cdd.copy_generators(cdd.polyhedron_from_matrix(mat)).array)[:, 1:]
+
+
+def limb_halfspaces(normal, mu, fn_max, ft_max):
+    n, t1, t2 = frame(normal)
+    A = np.array([t1 - mu * n, -t1 - mu * n, t2 - mu * n, -t2 - mu * n, n, t1, -t1, t2, -t2])
+    return A, np.array([0, 0, 0, 0, fn_max] + [ft_max] * 4, float)
+
+
+def needle(axis, length, width):
+    a, e1, e2 = frame(axis)
+    return np.array(
+        [
+            s * length * a + u * width / 2 * e1 + w * width / 2 * e2
+            for s in (0, 1)
+            for u in (-1, 1)
+            for w in (-1, 1)
+        ]
+    )
+
+
+def wall_case(extra_cuts=0, seed=0):
+    rng = np.random.default_rng(seed)
+    A, b = limb_halfspaces((0, 0, 1), 0.7, 3100.0, 150.0)
+    out = {
+        "lh": needle((-1.0, 0.0, 0.35), 757.0, 245.0),
+        "rh": needle((-1.0, 0.0, 0.35), 757.0, 245.0),
+    }
+    for c in ("lf", "rf"):
+        if extra_cuts:
+            # Cuts trimming the top corners of the foot polytope add vertices.
+            th = rng.uniform(0, 2 * np.pi, extra_cuts)
+            d = np.column_stack([np.cos(th), np.sin(th), np.full(extra_cuts, 0.05)])
+            d /= np.linalg.norm(d, axis=1)[:, None]
+            h = 0.9 * (d @ h_to_v(A, b).T).max(axis=1)
+            out[c] = h_to_v(np.vstack([A, d]), np.concatenate([b, h]))
+        else:
+            out[c] = h_to_v(A, b)
+    if extra_cuts:
+        # Hands: the needle cut by a few halfspaces through its far end.
+        a = frame((-1.0, 0.0, 0.35))[0]
+        for c in ("lh", "rh"):
+            hull = np.vstack([out[c], out[c][4:] * 0.9 + rng.normal(scale=20.0, size=(4, 3))])
+            out[c] = np.vstack([hull, 600.0 * a + rng.normal(scale=30.0, size=(8, 3))])
+    return out
+
+
+def stats(ts):
+    ts = np.asarray(ts) * 1e3
+    return np.median(ts), np.percentile(ts, 99)
+
+
+def run(case, n, rng):
+    jitter = [
+        {c: v * (1 + 0.01 * rng.standard_normal(v.shape)) for c, v in case.items()}
+        for _ in range(n)
+    ]
+    rows = {}
+    for solver in ("two_stage", "clarabel"):
+        cfg = FdqpConfig(solver=solver)
+        qp = ForceDistributionQP(cfg)
+        qp.solve(case, M, SDOT0)  # build and warm caches
+        upd, inner, ks = [], [], []
+        for V in jitter:
+            t = time.perf_counter()
+            r = qp.solve(V, M, SDOT0)
+            upd.append(time.perf_counter() - t)
+            inner.append(r.solve_time)
+            ks.append(r.k)
+        fresh = []
+        for V in jitter[: max(n // 3, 10)]:
+            t = time.perf_counter()
+            ForceDistributionQP(cfg).solve(V, M, SDOT0)
+            fresh.append(time.perf_counter() - t)
+        assert qp.n_builds == 1
+        rows[solver] = (stats(upd), stats(inner), stats(fresh), np.median(ks))
+    lp = []
+    for V in jitter[: max(n // 3, 10)]:
+        t = time.perf_counter()
+        max_absorbable_k(V, M, SDOT0)
+        lp.append(time.perf_counter() - t)
+    return rows, stats(lp)
+
+
+def main():
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--n", type=int, default=300, help="solves per configuration")
+    args = parser.parse_args()
+    rng = np.random.default_rng(1)
+    for name, case in (
+        ("wall, 8-9 vertices/limb", wall_case()),
+        ("wall, ~20 vertices/limb", wall_case(6)),
+    ):
+        counts = {c: len(v) for c, v in case.items()}
+        rows, lp = run(case, args.n, rng)
+        print(f"\n{name} {counts}, n = {args.n}; times in ms (median / p99)")
+        print(
+            f"{'solver':<10} {'update+solve':>16} {'in solvers':>16} {'fresh build':>16} "
+            f"{'fresh/upd':>9}  k [1/s]"
+        )
+        for solver, (upd, inner, fresh, k) in rows.items():
+            print(
+                f"{solver:<10} {upd[0]:7.3f} / {upd[1]:6.3f} {inner[0]:7.3f} / {inner[1]:6.3f} "
+                f"{fresh[0]:7.3f} / {fresh[1]:6.3f} {fresh[0] / upd[0]:9.2f}  {k:.3f}"
+            )
+        ratio = rows["two_stage"][0][0] / rows["clarabel"][0][0]
+        print(f"two_stage / clarabel (median update+solve): {ratio:.2f}")
+        print(f"max_absorbable_k (fresh LP, Clp): {lp[0]:.3f} / {lp[1]:.3f}")
+
+
+if __name__ == "__main__":
+    main()
