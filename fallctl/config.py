@@ -65,15 +65,23 @@ class WallConfig:
 class ContactConfig:
     """Contact parameters.
 
-    ``mu`` is the friction coefficient of every robot-environment
-    contact (the scene sets both surfaces to it, so Drake's combination returns it);
-    ``point_stiffness_N_per_m`` [N/m] and ``dissipation_s_per_m`` [s/m] (Hunt-Crossley)
-    tune the compliant point contact.
+    ``mu`` is the friction coefficient of every robot-environment contact (the scene sets
+    both surfaces to it, so Drake's combination returns it). Point contact: the robot's
+    geometries have stiffness ``point_stiffness_N_per_m`` [N/m], its palm pads the softer
+    ``pad_stiffness_N_per_m`` [N/m] (a padded palm: with a 1 ms step, near-rigid pads turn
+    every hand impact into a one-step spike of impulse / time step, whatever the
+    controller); the ground and the wall are ``environment_stiffness_N_per_m`` [N/m], stiff
+    enough that a contact's combined (series) stiffness is the robot side's.
+    ``relaxation_time_s`` [s] is SAP's linear (Kelvin-Voigt) dissipation time constant and
+    ``dissipation_s_per_m`` [s/m] the Hunt-Crossley dissipation of the other solvers.
     """
 
     mu: float = 0.7
     point_stiffness_N_per_m: float = 2.0e5
-    dissipation_s_per_m: float = 20.0
+    pad_stiffness_N_per_m: float = 3.0e4
+    environment_stiffness_N_per_m: float = 1.0e8
+    relaxation_time_s: float = 0.01
+    dissipation_s_per_m: float = 1.0
 
 
 @dataclass
@@ -138,6 +146,8 @@ class Scenario:
             "plant.time_step_s": self.plant.time_step_s,
             "contact.mu": self.contact.mu,
             "contact.point_stiffness_N_per_m": self.contact.point_stiffness_N_per_m,
+            "contact.pad_stiffness_N_per_m": self.contact.pad_stiffness_N_per_m,
+            "contact.environment_stiffness_N_per_m": self.contact.environment_stiffness_N_per_m,
             "push.duration_s": self.push.duration_s,
         }
         for key, value in positive.items():
@@ -243,6 +253,8 @@ def load_scenario(path: str | Path | None = None, *, text: str | None = None) ->
     if text is not None:
         sources.append(("<text>", text))
     for origin, content in sources:
+        if not content.strip():
+            continue
         try:
             data = yaml.safe_load(content) or {}
         except yaml.YAMLError as exc:

@@ -86,6 +86,12 @@ class JointSpec:
     rotor_inertia: float
 
 
+def patch_corners(size: tuple[float, float]) -> np.ndarray:
+    """Corners (4, 3) [m] of a rectangular patch of ``size`` (x, y) centred at the origin."""
+    a, b = size[0] / 2, size[1] / 2
+    return np.array([[a, b, 0.0], [a, -b, 0.0], [-a, -b, 0.0], [-a, b, 0.0]])
+
+
 @dataclass(frozen=True)
 class LimbSpec:
     """A contacting limb c of the paper (eq. 6).
@@ -93,8 +99,10 @@ class LimbSpec:
     Its joints from the root to the
     end-effector, the body carrying the contact patch, the contact frame (origin at the
     patch centre, axes parallel to the body, z along the patch's inward normal: the
-    direction in which the environment pushes), the patch size [m], the patch's collision
-    geometry names, the surface it is meant to touch and the nominal friction coefficient.
+    direction in which the environment pushes), the patch size [m], the names of the
+    collision geometries that count as the limb touching, the names of those at the patch
+    corners (in :meth:`patch_corners` order; empty when the patch is one geometry), the
+    surface it is meant to touch and the nominal friction coefficient.
     """
 
     name: str
@@ -104,13 +112,13 @@ class LimbSpec:
     p_BE: tuple[float, float, float]
     patch_size: tuple[float, float]
     contact_geometries: tuple[str, ...]
+    corner_geometries: tuple[str, ...]
     surface: str
     mu: float = 0.7
 
     def patch_corners(self) -> np.ndarray:
         """Corners of the contact patch in the contact frame, (4, 3) [m]."""
-        a, b = self.patch_size[0] / 2, self.patch_size[1] / 2
-        return np.array([[a, b, 0.0], [a, -b, 0.0], [-a, -b, 0.0], [-a, b, 0.0]])
+        return patch_corners(self.patch_size)
 
 
 @dataclass(frozen=True)
@@ -311,11 +319,8 @@ def _leg_links(side: str) -> list[LinkSpec]:
     m_thigh, m_shank, m_foot = 2.065, 2.081, 0.723 + 0.578
     sole_z = -ANKLE_TO_SOLE
     cx = -ANKLE_TO_HEEL + FOOT_LENGTH / 2
-    corners = [
-        (cx + sx * SOLE_PATCH[0] / 2, sy * SOLE_PATCH[1] / 2, sole_z + SOLE_SPHERE_RADIUS)
-        for sx in (1, -1)
-        for sy in (1, -1)
-    ]
+    # Same order as LimbSpec.patch_corners(): sphere i sits at corner i.
+    corners = [(cx + x, y, sole_z + SOLE_SPHERE_RADIUS) for x, y, _ in patch_corners(SOLE_PATCH)]
     foot_shapes = [
         Shape(
             "box",
@@ -592,6 +597,7 @@ def build_spec() -> RobotSpec:
             (0.0, 0.0, -WRIST_TO_PALM),
             PALM_PATCH,
             (f"{side}_PALM",),
+            (),
             "wall",
         )
         limbs[f"{s}f"] = LimbSpec(
@@ -601,6 +607,7 @@ def build_spec() -> RobotSpec:
             f"{s}f_contact",
             (-ANKLE_TO_HEEL + FOOT_LENGTH / 2, 0.0, -ANKLE_TO_SOLE),
             SOLE_PATCH,
+            tuple(f"{side}_SOLE_{i}" for i in range(4)) + (f"{side}_FOOT_BOX",),
             tuple(f"{side}_SOLE_{i}" for i in range(4)),
             "ground",
         )

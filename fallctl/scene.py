@@ -179,12 +179,13 @@ def resolve_model_path(model_path: str | Path | None) -> Path:
     return DEFAULT_MODEL_PATH
 
 
-def _proximity(scenario: Scenario) -> ProximityProperties:
+def _proximity(scenario: Scenario, stiffness: float) -> ProximityProperties:
     c = scenario.contact
     props = ProximityProperties()
     props.AddProperty("material", "coulomb_friction", CoulombFriction(c.mu, c.mu))
-    props.AddProperty("material", "point_contact_stiffness", c.point_stiffness_N_per_m)
+    props.AddProperty("material", "point_contact_stiffness", stiffness)
     props.AddProperty("material", "hunt_crossley_dissipation", c.dissipation_s_per_m)
+    props.AddProperty("material", "relaxation_time", c.relaxation_time_s)
     return props
 
 
@@ -208,7 +209,7 @@ def add_scene(
     except RuntimeError as exc:
         raise ModelError(f"could not load model '{path}': {exc}") from exc
 
-    props = _proximity(scenario)
+    props = _proximity(scenario, scenario.contact.environment_stiffness_N_per_m)
     env = {}
     world = plant.world_body()
     env["ground"] = plant.RegisterCollisionGeometry(
@@ -239,10 +240,19 @@ def add_scene(
 
     inspector = scene_graph.model_inspector()
     source = plant.get_source_id()
+    pads = {
+        g
+        for limb in ROBOT.limbs.values()
+        if not limb.corner_geometries
+        for g in limb.contact_geometries
+    }
+    c = scenario.contact
     for gid in inspector.GetAllGeometryIds(Role.kProximity):
         if gid in env.values():
             continue
-        scene_graph.AssignRole(source, gid, _proximity(scenario), RoleAssign.kReplace)
+        name = inspector.GetName(gid).split("::")[-1]
+        stiffness = c.pad_stiffness_N_per_m if name in pads else c.point_stiffness_N_per_m
+        scene_graph.AssignRole(source, gid, _proximity(scenario, stiffness), RoleAssign.kReplace)
     robot = make_robot_index(plant)
     return Scene(plant, scene_graph, robot, surfaces, env, path)
 

@@ -198,13 +198,13 @@
       </geometry>
     </collision>
     <collision name="R_SOLE_2">
-      <origin xyz="-0.095 0.05 -0.088" rpy="0 0 0" />
+      <origin xyz="-0.095 -0.05 -0.088" rpy="0 0 0" />
       <geometry>
         <sphere radius="0.005" />
       </geometry>
     </collision>
     <collision name="R_SOLE_3">
-      <origin xyz="-0.095 -0.05 -0.088" rpy="0 0 0" />
+      <origin xyz="-0.095 0.05 -0.088" rpy="0 0 0" />
       <geometry>
         <sphere radius="0.005" />
       </geometry>
@@ -327,13 +327,13 @@
       </geometry>
     </collision>
     <collision name="L_SOLE_2">
-      <origin xyz="-0.095 0.05 -0.088" rpy="0 0 0" />
+      <origin xyz="-0.095 -0.05 -0.088" rpy="0 0 0" />
       <geometry>
         <sphere radius="0.005" />
       </geometry>
     </collision>
     <collision name="L_SOLE_3">
-      <origin xyz="-0.095 -0.05 -0.088" rpy="0 0 0" />
+      <origin xyz="-0.095 0.05 -0.088" rpy="0 0 0" />
       <geometry>
         <sphere radius="0.005" />
       </geometry>

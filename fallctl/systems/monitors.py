@@ -34,7 +34,8 @@ class ContactMonitor(LeafSystem):
     world frame), ``contact.limb_touch`` (4: 1 where the limb's contact geometry touches the
     environment), ``contact.strike_forces`` (4: norm of the environment's force on
     non-limb bodies, by group arm, leg, trunk, head [N]), ``contact.wall_touch`` (4: 1 where
-    the limb touches the wall).
+    the limb touches the wall), ``contact.corner_touch`` (16: 4 patch corners per limb,
+    1 where the corner's geometry touches; zero for patches made of one geometry).
     """
 
     def __init__(self, plant, scene_graph, robot_spec, environment_geometries: dict):
@@ -45,14 +46,17 @@ class ContactMonitor(LeafSystem):
         limb_geometry = {
             g: limb.name for limb in robot_spec.limbs.values() for g in limb.contact_geometries
         }
-        foot_boxes = {
-            f"{limb.ee_body.split('_')[0]}_FOOT_BOX": limb.name
+        # Corner slots: 4 per limb in LIMB_NAMES order (unused for single-geometry patches).
+        corner_slot = {
+            g: 4 * LIMB_NAMES.index(limb.name) + i
             for limb in robot_spec.limbs.values()
-            if limb.surface == "ground"
+            for i, g in enumerate(limb.corner_geometries)
         }
-        limb_geometry.update(foot_boxes)
+        self._corner_of = {}
         for gid in inspector.GetAllGeometryIds():
             name = inspector.GetName(gid).split("::")[-1]
+            if name in corner_slot:
+                self._corner_of[gid] = corner_slot[name]
             if name in limb_geometry:
                 self._limb_of[gid] = LIMB_NAMES.index(limb_geometry[name])
             else:
@@ -64,7 +68,7 @@ class ContactMonitor(LeafSystem):
         )
         self._cache = self.DeclareCacheEntry(
             "sums",
-            ValueProducer(lambda: AbstractValue.Make(np.zeros(24)), self._calc_sums),
+            ValueProducer(lambda: AbstractValue.Make(np.zeros(40)), self._calc_sums),
             prerequisites_of_calc={self._results.ticket()},
         )
         for name, size, sl in (
@@ -72,6 +76,7 @@ class ContactMonitor(LeafSystem):
             ("contact.limb_touch", 4, slice(12, 16)),
             ("contact.strike_forces", 4, slice(16, 20)),
             ("contact.wall_touch", 4, slice(20, 24)),
+            ("contact.corner_touch", 16, slice(24, 40)),
         ):
             self.DeclareVectorOutputPort(
                 name,
@@ -86,6 +91,7 @@ class ContactMonitor(LeafSystem):
         touch = np.zeros(4)
         wall = np.zeros(4)
         strike = np.zeros((4, 3))
+        corners = np.zeros(16)
         for i in range(results.num_point_pair_contacts()):
             info = results.point_pair_contact_info(i)
             pair = info.point_pair()
@@ -96,6 +102,8 @@ class ContactMonitor(LeafSystem):
                 env_name, robot_id, f = self._env[pair.id_B], pair.id_A, -info.contact_force()
             else:
                 continue
+            if robot_id in self._corner_of:
+                corners[self._corner_of[robot_id]] = 1.0
             if robot_id in self._limb_of:
                 k = self._limb_of[robot_id]
                 limb_f[k] += f
@@ -105,7 +113,7 @@ class ContactMonitor(LeafSystem):
             elif robot_id in self._group_of:
                 strike[self._group_of[robot_id]] += f
         value.set_value(
-            np.concatenate([limb_f.ravel(), touch, np.linalg.norm(strike, axis=1), wall])
+            np.concatenate([limb_f.ravel(), touch, np.linalg.norm(strike, axis=1), wall, corners])
         )
 
 
