@@ -122,7 +122,8 @@ class FdqpConfig:
     clarabel_tol : float
         [-] Clarabel's tol_gap_abs, tol_gap_rel and tol_feas. Its default 1e-8 leaves the
         shares, fixed only by the weak w_alpha term along the cost's flat directions, loose
-        by ~0.5 N; 1e-10 pins them to ~1e-5 N at no measurable cost.
+        by ~0.5 N; 1e-10 pins them to ~1e-5 N at no measurable cost. A solve that fails at
+        this tolerance is retried at 1e-8.
     min_capacity : int
         Vertex slots allocated per limb at least; a limb with more vertices than slots gets
         ceil(1.25 n_c) slots (the programs are rebuilt).
@@ -314,8 +315,10 @@ class ForceDistributionQP:
         self.n_builds = 0
         self._clarabel, self._clp = ClarabelSolver(), ClpSolver()
         self._options = SolverOptions()
+        self._options_loose = SolverOptions()
         for name in ("tol_gap_abs", "tol_gap_rel", "tol_feas"):
             self._options.SetOption(ClarabelSolver.id(), name, self.config.clarabel_tol)
+            self._options_loose.SetOption(ClarabelSolver.id(), name, 1e-8)
 
     @property
     def program(self) -> MathematicalProgram | None:
@@ -378,6 +381,10 @@ class ForceDistributionQP:
             k_lb = (1.0 - cfg.k_slack) * k_lp
         qp.update(V, counts, M, sdot0, g, s_g, s_a, k_lb, cfg.k_max, self._pairs)
         res = self._clarabel.Solve(qp.prog, None, self._options)
+        if not res.is_success():
+            # At tol 1e-10 Clarabel ran out of iterations (or progress) on 1 in 5 re-plans
+            # of the wall fall (degenerate k = 0 steps); its default tolerance solves them.
+            res = self._clarabel.Solve(qp.prog, None, self._options_loose)
         solve_time = time.perf_counter() - t0
         self._raise_if_failed(res, qp, verts, limbs, M, g, "FDQP (Clarabel)")
         x = res.GetSolution(qp.x)
