@@ -1,13 +1,19 @@
 """The controllers a fall diagram can use, behind one name each.
 
 Each entry adds its systems to the builder and connects them to the servo's command input;
-it returns a dict of extras (systems to inspect, ``log_ports`` to log).
+it returns a dict of extras: systems to inspect, ``log_ports`` to log and ``summary``, a
+function of the final diagram context returning the controller's summary figures.
 """
 
 from __future__ import annotations
 
-from fallctl.robot import ROBOT
+import numpy as np
+
+from diagrams.planner import AddPlanner
+from fallctl.systems.dynamics import DynamicsSystem, ImpactDetector
 from fallctl.systems.pd import PdController, stiff_pd_gains
+from fallctl.systems.planner import LmpcSystem
+from fallctl.systems.wbc import PHASES, WholeBodyController
 
 
 def _joint_mass_diagonal(scene, plant_context):
@@ -16,19 +22,145 @@ def _joint_mass_diagonal(scene, plant_context):
     return H[v, v]
 
 
-def _add_pd(builder, scene, scenario, x0, command_input, handles):
-    robot = scene.robot
-    q_ref = robot.joint_positions(x0[: scene.plant.num_positions()])
-    K, B = stiff_pd_gains(
-        robot.tau_max, _joint_mass_diagonal(scene, handles["plant_context"]), scenario.pd
+def _stiff_gains(scene, scenario, handles):
+    return stiff_pd_gains(
+        scene.robot.tau_max, _joint_mass_diagonal(scene, handles["plant_context"]), scenario.pd
     )
+
+
+def _add_pd(builder, scene, scenario, x0, command_input, handles):
+    q_ref = scene.robot.joint_positions(x0[: scene.plant.num_positions()])
+    K, B = _stiff_gains(scene, scenario, handles)
     pd = builder.AddNamedSystem("pd_controller", PdController(q_ref, K, B))
     builder.Connect(pd.GetOutputPort("servo.command"), command_input)
     return {"controller": pd, "K": K, "B": B, "log_ports": {}}
 
 
+def _add_adaptive(builder, scene, scenario, x0, command_input, handles, with_planner: bool):
+    plant, robot = scene.plant, scene.robot
+    dynamics = builder.AddNamedSystem("dynamics", DynamicsSystem(plant, robot))
+    builder.Connect(plant.get_state_output_port(), dynamics.GetInputPort("robot.state"))
+    snapshot = dynamics.GetOutputPort("dynamics.snapshot")
+    contact = handles["contact"]
+    impact = builder.AddNamedSystem(
+        "impact_detector", ImpactDetector(robot, scene.surfaces, scenario.control_period_s)
+    )
+    builder.Connect(snapshot, impact.GetInputPort("dynamics.snapshot"))
+    builder.Connect(
+        contact.GetOutputPort("contact.limb_touch"), impact.GetInputPort("contact.limb_touch")
+    )
+    q_init = robot.joint_positions(x0[: plant.num_positions()])
+    K0, B0 = _stiff_gains(scene, scenario, handles)
+    wbc = builder.AddNamedSystem(
+        "whole_body_controller",
+        WholeBodyController(
+            robot,
+            scene.surfaces,
+            scenario.contact.mu,
+            _joint_mass_diagonal(scene, handles["plant_context"]),
+            q_init,
+            scenario.control_period_s,
+            with_planner=with_planner,
+            initial_gains=(K0, B0),
+        ),
+    )
+    builder.Connect(snapshot, wbc.GetInputPort("dynamics.snapshot"))
+    builder.Connect(
+        contact.GetOutputPort("contact.corner_touch"), wbc.GetInputPort("contact.corner_touch")
+    )
+    builder.Connect(
+        contact.GetOutputPort("contact.limb_touch"), wbc.GetInputPort("contact.limb_touch")
+    )
+    builder.Connect(impact.GetOutputPort("impact.launched"), wbc.GetInputPort("impact.launched"))
+    builder.Connect(impact.GetOutputPort("impact.q_ref"), wbc.GetInputPort("impact.q_ref"))
+    builder.Connect(wbc.GetOutputPort("servo.command"), command_input)
+    log_ports = {
+        "gains": wbc.GetOutputPort("wbc.gains"),
+        "phase": wbc.GetOutputPort("wbc.phase"),
+        "tau_qp": wbc.GetOutputPort("wbc.tau_qp"),
+        "qp_stats": wbc.GetOutputPort("wbc.qp_stats"),
+        "impact_launched": impact.GetOutputPort("impact.launched"),
+        "hand_clearance": impact.GetOutputPort("impact.clearance"),
+    }
+    extras = {"controller": wbc, "impact": impact, "dynamics": dynamics}
+    if with_planner:
+        planner = AddPlanner(
+            builder,
+            scene,
+            scenario,
+            snapshot,
+            impact.GetOutputPort("contacts.active"),
+            impact.GetOutputPort("impact.launched"),
+        )
+        lmpc = planner["lmpc"]
+        builder.Connect(lmpc.GetOutputPort("planner.com_ref"), wbc.GetInputPort("planner.com_ref"))
+        builder.Connect(lmpc.GetOutputPort("planner.status"), wbc.GetInputPort("planner.status"))
+        log_ports.update(
+            {
+                "com_ref": lmpc.GetOutputPort("planner.com_ref"),
+                "planner_status": lmpc.GetOutputPort("planner.status"),
+                "planner_shares": lmpc.GetOutputPort("planner.shares"),
+                "planner_times": lmpc.GetOutputPort("planner.times"),
+            }
+        )
+        extras.update(planner)
+    extras["log_ports"] = log_ports
+    extras["summary"] = lambda context, logs: _adaptive_summary(extras, context, logs, robot)
+    return extras
+
+
+def _adaptive_summary(extras, context, logs, robot) -> dict:
+    wbc = extras["controller"]
+    s = wbc.state(wbc.GetMyContextFromRoot(context))
+    _, stats = logs["qp_stats"]
+    times = stats[stats[:, 0] > 0, 0] if len(stats) else np.zeros(1)
+    times = times if times.size else np.zeros(1)
+    _, gains = logs["gains"]
+    n = len(robot.joint_names)
+    K, B = (
+        (gains[:, :n].max(axis=0), gains[:, n:].max(axis=0))
+        if len(gains)
+        else (np.zeros(n), np.zeros(n))
+    )
+    out = {
+        "qp_solves": s.n_solves,
+        "qp_failures": s.n_failures,
+        "qp_failure_events": [list(f) for f in s.failures],
+        "qp_solve_time_median_ms": float(np.median(times) * 1e3),
+        "qp_solve_time_p99_ms": float(np.percentile(times, 99) * 1e3),
+        "final_phase": PHASES[s.phase],
+        "launch_time_s": extras["impact"]
+        .GetMyContextFromRoot(context)
+        .get_abstract_state(0)
+        .get_value()
+        .t_launch,
+        "peak_stiffness_Nm_per_rad": {
+            j: float(K[i]) for i, j in enumerate(robot.joint_names) if wbc.compliant[i]
+        },
+        "peak_damping_Nms_per_rad": {
+            j: float(B[i]) for i, j in enumerate(robot.joint_names) if wbc.compliant[i]
+        },
+    }
+    if "lmpc" in extras:
+        p = LmpcSystem.planner_state(extras["lmpc"].GetMyContextFromRoot(context))
+        out.update(
+            {
+                "planner_plans": p.n_plans,
+                "planner_fallbacks": p.n_fallbacks,
+                "planner_fallback_events": [[t, r] for t, r in p.events],
+                "first_plan_time_s": p.t_first_plan,
+                "stop_time_s": p.t_stop,
+            }
+        )
+    else:
+        out["stop_time_s"] = s.t_rest
+    return out
+
+
 CONTROLLERS = {
     "pd": _add_pd,
+    "adaptive-qp": lambda *a: _add_adaptive(*a, with_planner=False),
+    "adaptive-mpc": lambda *a: _add_adaptive(*a, with_planner=True),
 }
 
 
@@ -37,4 +169,4 @@ def add_controller(name, builder, scene, scenario, x0, command_input, handles) -
     return CONTROLLERS[name](builder, scene, scenario, x0, command_input, handles)
 
 
-__all__ = ["CONTROLLERS", "add_controller", "ROBOT"]
+__all__ = ["CONTROLLERS", "add_controller"]

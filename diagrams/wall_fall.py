@@ -39,6 +39,16 @@ SIGNALS = {
     "com_velocity": ("m/s", "CoM velocity, world"),
     "com_momentum": ("kg m/s", "CoM linear momentum, world"),
     "push_force": ("N", "push force, world"),
+    "gains": ("N m/rad, N m s/rad", "whole-body QP stiffness K then damping B, table order"),
+    "phase": ("1", "controller phase: 0 pre, 1 impact, 2 track, 3 rest"),
+    "tau_qp": ("N m", "joint torques of the whole-body QP, table order"),
+    "qp_stats": ("s, 1, m/s^2", "QP solve time, success, contact residual"),
+    "impact_launched": ("1", "1 once the impact is predicted (planner launched)"),
+    "hand_clearance": ("m", "predicted clearance of lh, rh to the surfaces in 15 ms"),
+    "com_ref": ("m, m/s, m/s^2", "planner CoM reference s, sdot, sddot"),
+    "planner_status": ("1, 1, 1, 1/s", "has plan, stopped, fallbacks, FDQP k"),
+    "planner_shares": ("kg m/s, N", "M sdot0_c per limb then M g_c per limb (lh rh lf rf)"),
+    "planner_times": ("s", "planning step: polytopes, FDQP, LMPC, recombination"),
 }
 
 
@@ -83,7 +93,8 @@ def MakeFallDiagram(
     """Build the fall of ``scenario`` under ``controller`` (one of ``CONTROLLERS``).
 
     ``meshcat``: when given, a MeshcatVisualizer (illustration role) is added so the run
-    can be recorded. ``log_period_s``: logging period, default the plant step.
+    can be recorded. ``log_period_s``: logging period of the plant signals, default the
+    plant step; controller signals are logged at the control period.
     """
     if controller not in CONTROLLERS:
         raise ScenarioError(
@@ -153,8 +164,11 @@ def MakeFallDiagram(
         "com_momentum": com.GetOutputPort("com.momentum"),
         "push_force": push.GetOutputPort("push.force_W"),
     }
-    ports.update(extras.pop("log_ports", {}))
     loggers = {name: LogVectorOutput(port, builder, period) for name, port in ports.items()}
+    # Controller signals change at the control period; logging them at the plant step
+    # would also re-evaluate their inputs (the whole-body dynamics) every millisecond.
+    for name, port in extras.pop("log_ports", {}).items():
+        loggers[name] = LogVectorOutput(port, builder, scenario.control_period_s)
 
     visualizer = None
     if meshcat is not None:

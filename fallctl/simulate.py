@@ -129,7 +129,7 @@ def run_fall(
             "error": error,
         }
     )
-    summary.update(fall.extras.get("summary", lambda c: {})(context))
+    summary.update(fall.extras.get("summary", lambda c, logs: {})(context, logs))
     if nan_at:
         print(
             f"fallctl: NaN in the simulation at t = {nan_at[0]:.4f} s: simulation stopped; "

@@ -1,0 +1,99 @@
+"""Side-view key frames of a fall (a PNG that shows the posture without a browser)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from fallctl.model_info import load_robot_plant
+from fallctl.robot import ROBOT
+
+# Chains drawn as polylines, by body name (model facts: the robot table's bodies).
+_CHAINS = {
+    "trunk": ["WAIST", "CHEST_Y_LINK", "NECK_P_LINK"],
+    "leg": ["WAIST", "{s}_HIP_P_LINK", "{s}_KNEE_P_LINK", "{s}_ANKLE_R_LINK", "{s}f_contact"],
+    "arm": [
+        "CHEST_Y_LINK",
+        "{s}_SHOULDER_Y_LINK",
+        "{s}_ELBOW_P_LINK",
+        "{s}_WRIST_R_LINK",
+        "{s}h_contact",
+    ],
+}
+
+
+def _points(plant, context, names):
+    out = []
+    for name in names:
+        frame = (
+            plant.GetFrameByName(name)
+            if plant.HasFrameNamed(name)
+            else plant.GetBodyByName(name).body_frame()
+        )
+        out.append(frame.CalcPoseInWorld(context).translation())
+    return np.array(out)
+
+
+def plot_frames(
+    path: Path,
+    t: np.ndarray,
+    x: np.ndarray,
+    times,
+    surfaces: dict,
+    title: str = "",
+    model_path=None,
+) -> Path:
+    """Draw the robot at ``times`` [s], side view (x-z), with the ground and the wall.
+
+    ``x`` holds logged states (rows [q; v] at times ``t``); the right side is drawn bold.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    plant = load_robot_plant(model_path)
+    context = plant.CreateDefaultContext()
+    nq = plant.num_positions()
+    fig, axes = plt.subplots(1, len(times), figsize=(2.6 * len(times), 3.6), sharey=True)
+    axes = np.atleast_1d(axes)
+    for ax, ti in zip(axes, times, strict=True):
+        k = int(np.clip(np.searchsorted(t, ti), 0, len(t) - 1))
+        plant.SetPositions(context, x[k, :nq])
+        for kind, chain in _CHAINS.items():
+            for side in ("R", "L") if kind != "trunk" else ("",):
+                s = side.lower() if side else ""
+                names = [n.format(s=side) if "{s}_" in n else n.format(s=s) for n in chain]
+                p = _points(plant, context, names)
+                ax.plot(
+                    p[:, 0],
+                    p[:, 2],
+                    "-o",
+                    ms=2,
+                    lw=2 if side != "L" else 1,
+                    color={"trunk": "k", "leg": "C0", "arm": "C1"}[kind],
+                    alpha=1.0 if side != "L" else 0.4,
+                )
+        head = _points(plant, context, ["NECK_P_LINK"])[0]
+        ax.add_patch(plt.Circle((head[0] + 0.01, head[2] + 0.02), 0.075, fill=False, color="k"))
+        ax.axhline(0.0, color="0.4", lw=1)
+        wall = surfaces.get("wall")
+        if wall is not None:
+            up = wall.E[:, 0]
+            a, b = wall.p0, wall.p0 + 2.0 * up
+            ax.plot([a[0], b[0]], [a[2], b[2]], color="saddlebrown", lw=3)
+        ax.set_title(f"t = {t[k]:.2f} s", fontsize=9)
+        ax.set_aspect("equal")
+        ax.set_xlim(-0.3, 1.3)
+        ax.set_ylim(-0.05, 1.6)
+        ax.tick_params(labelsize=7)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return Path(path)
+
+
+__all__ = ["plot_frames", "ROBOT"]
