@@ -61,7 +61,7 @@ def _add_adaptive(builder, scene, scenario, x0, command_input, handles, with_pla
             q_init,
             scenario.control_period_s,
             with_planner=with_planner,
-            initial_gains=(K0, B0),
+            standard_gains=(K0, B0),
         ),
     )
     builder.Connect(snapshot, wbc.GetInputPort("dynamics.snapshot"))

@@ -107,7 +107,11 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("simulate", help="simulate a fall and write its outputs")
     p.add_argument("--scenario", help="scenario YAML file (default: the paper's wall fall)")
     p.add_argument("--scenario-text", help="YAML overrides applied after --scenario")
-    p.add_argument("--controller", default="pd", help="controller name (default: pd)")
+    p.add_argument(
+        "--controller",
+        default="adaptive-mpc",
+        help="controller name (default: adaptive-mpc, the paper's method)",
+    )
     p.add_argument("--duration", type=float, help="simulated time [s] (default: scenario's)")
     p.add_argument("--out", help="output folder (default: out/<scenario>_<controller>)")
     p.add_argument("--model", help="URDF to load instead of models/hrp4_class.urdf")

@@ -189,3 +189,94 @@ def _save(fig, path: Path) -> Path:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+PAPER_JOINTS = ("R_HIP_P", "R_KNEE_P", "R_ANKLE_P", "R_SHOULDER_P", "R_ELBOW_P", "R_WRIST_P")
+
+
+def plot_paper_figures(
+    out_dir: Path,
+    logs: LogDict,
+    *,
+    joint_names,
+    impact_time: float | None,
+    title: str,
+    joints=PAPER_JOINTS,
+) -> list[Path]:
+    """The paper's figures from a run's logs, right side only as in the paper.
+
+    Fig. 3a: the CoM linear momentum M sdot and the FDQP's momentum shares M sdot0_c;
+    Fig. 3b: the gravity support -M g and its shares -M g_c (the FDQP's gravity split);
+    Fig. 4 and 5: the adaptive QP's stiffness K and damping B of ``joints``. A figure is
+    skipped when its signals were not logged (no planner, no adaptive QP).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    written = []
+    names = list(joint_names)
+
+    def mark(ax):
+        if impact_time is not None:
+            ax.axvline(impact_time, color="k", ls=":", lw=1)
+
+    if "planner_shares" in logs:
+        t, shares = logs["planner_shares"]
+        tp, p = logs["com_momentum"]
+        fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+        for i, ax in enumerate(axes):
+            ax.plot(tp, p[:, i], "k", lw=1.5, label="M sdot (CoM)")
+            for limb, style in (("rh", "C1"), ("rf", "C0")):
+                k = LIMB_NAMES.index(limb)
+                ax.step(t, shares[:, 3 * k + i], where="post", color=style, label=f"M sdot0_{limb}")
+            ax.set_ylabel(f"{'xyz'[i]} [kg m/s]")
+            ax.grid(alpha=0.3)
+            mark(ax)
+        axes[0].legend(fontsize=8)
+        axes[0].set_title(f"Fig. 3a: linear momentum and its shares - {title}")
+        axes[-1].set_xlabel("time [s]")
+        written.append(_save(fig, out_dir / "fig3a_momentum_shares.png"))
+
+        fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+        for i, ax in enumerate(axes):
+            support = np.zeros(len(t))
+            for limb, style in (("rh", "C1"), ("rf", "C0")):
+                k = LIMB_NAMES.index(limb)
+                ax.step(
+                    t, -shares[:, 12 + 3 * k + i], where="post", color=style, label=f"-M g_{limb}"
+                )
+            for k in range(4):
+                support += -shares[:, 12 + 3 * k + i]
+            ax.step(t, support, where="post", color="k", lw=1.5, label="-M g (sum)")
+            ax.set_ylabel(f"{'xyz'[i]} [N]")
+            ax.grid(alpha=0.3)
+            mark(ax)
+        axes[0].legend(fontsize=8)
+        axes[0].set_title(f"Fig. 3b: gravity support and its shares - {title}")
+        axes[-1].set_xlabel("time [s]")
+        written.append(_save(fig, out_dir / "fig3b_gravity_shares.png"))
+
+    if "gains" in logs:
+        t, gains = logs["gains"]
+        n = len(names)
+        for fig_no, (offset, label, unit, fname) in enumerate(
+            (
+                (0, "stiffness K", "N m/rad", "fig4_stiffness.png"),
+                (n, "damping B", "N m s/rad", "fig5_damping.png"),
+            ),
+            start=4,
+        ):
+            fig, ax = plt.subplots(figsize=(8, 4))
+            for j in joints:
+                if j in names:
+                    ax.plot(t, gains[:, offset + names.index(j)], label=j)
+            mark(ax)
+            ax.set_xlabel("time [s]")
+            ax.set_ylabel(f"{label} [{unit}]")
+            ax.set_title(f"Fig. {fig_no}: {label} of the adaptive QP - {title}")
+            ax.legend(fontsize=8)
+            ax.grid(alpha=0.3)
+            written.append(_save(fig, out_dir / fname))
+    return written

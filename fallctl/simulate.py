@@ -16,7 +16,8 @@ from pydrake.systems.framework import EventStatus
 from diagrams.wall_fall import SIGNALS, MakeFallDiagram
 from fallctl.config import Scenario
 from fallctl.errors import NonFiniteInputError
-from fallctl.outputs import plot_run, save_logs, summarize
+from fallctl.frames import plot_frames
+from fallctl.outputs import plot_paper_figures, plot_run, save_logs, summarize
 from fallctl.scene import check_initial_clearance
 
 
@@ -48,6 +49,44 @@ class _Progress:
     def close(self):
         if self.enabled:
             sys.stderr.write("\n")
+
+
+def write_plots(
+    out_dir: Path, logs: dict, summary: dict, fall, *, title: str, model_path=None
+) -> list[Path]:
+    """The standard plots, the paper's figures (when logged) and the key frames."""
+    robot = fall.scene.robot
+    impact = summary["impact_time_s"]
+    written = plot_run(
+        out_dir,
+        logs,
+        tau_max=robot.tau_max,
+        joint_names=robot.joint_names,
+        limb_joints=robot.limb_joints,
+        impact_time=impact,
+        title=title,
+    )
+    written += plot_paper_figures(
+        out_dir, logs, joint_names=robot.joint_names, impact_time=impact, title=title
+    )
+    t, x = logs["state"]
+    if t.size:
+        t_hit = impact if impact is not None else t[-1] / 3
+        times = np.unique(
+            np.clip([0.0, t_hit, t_hit + 0.1, t_hit + 0.3, t_hit + 0.8, t[-1]], 0.0, t[-1])
+        )
+        written.append(
+            plot_frames(
+                out_dir / "frames.png",
+                t,
+                x,
+                times,
+                fall.scene.surfaces,
+                title,
+                model_path=model_path,
+            )
+        )
+    return written
 
 
 def run_fall(
@@ -143,14 +182,13 @@ def run_fall(
         written.mkdir(parents=True, exist_ok=True)
         save_logs(written / "log.npz", logs, SIGNALS, robot.joint_names)
         if plots:
-            plot_run(
+            write_plots(
                 written,
                 logs,
-                tau_max=robot.tau_max,
-                joint_names=robot.joint_names,
-                limb_joints=robot.limb_joints,
-                impact_time=summary["impact_time_s"],
+                summary,
+                fall,
                 title=f"{scenario.name}, {controller}",
+                model_path=model_path,
             )
         if fall.visualizer is not None:
             fall.visualizer.StopRecording()

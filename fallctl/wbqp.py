@@ -134,7 +134,8 @@ class Tasks:
     """The tasks of one tick.
 
     ``com``: (s_ref [m], sdot_ref [m/s], sddot_ref [m/s^2]) or None; ``q_ref`` [rad]: the
-    posture reference over the joints or None; weights override the config's.
+    posture reference over the joints or None; weights and posture gains [1/s^2], [1/s]
+    override the config's.
     """
 
     com: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
@@ -142,6 +143,8 @@ class Tasks:
     w_com: float | None = None
     w_posture: float | None = None
     w_gain: float | None = None
+    posture_kp: float | None = None
+    posture_kd: float | None = None
 
 
 @dataclass
@@ -372,7 +375,9 @@ class WholeBodyQP:
             r += w * J_com.T @ a_des
         if tasks.q_ref is not None:
             w = cfg.w_posture if tasks.w_posture is None else tasks.w_posture
-            a_post = cfg.posture_kp * (tasks.q_ref - q_joints) - cfg.posture_kd * v_joints
+            kp = cfg.posture_kp if tasks.posture_kp is None else tasks.posture_kp
+            kd = cfg.posture_kd if tasks.posture_kd is None else tasks.posture_kd
+            a_post = kp * (tasks.q_ref - q_joints) - kd * v_joints
             W[self.jv, self.jv] += w
             r[self.jv] += w * a_post
         for p in points:

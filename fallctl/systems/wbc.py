@@ -2,8 +2,7 @@
 
 Phases (section VI):
 
-- PRE (before the impact is launched): the standard QP (every joint torque controlled)
-  holding the pre-impact posture;
+- PRE (before the impact is launched): the standard QP holding the pre-impact posture;
 - IMPACT (launched, no plan yet): the adaptive QP with every task removed but the
   minimisation of the stiffness and damping;
 - TRACK (a plan arrived): the adaptive QP tracking the planner's CoM trajectory, with a
@@ -12,7 +11,15 @@ Phases (section VI):
   plan can arrive before the hands touch, when only the feet could brake (tracking it
   then made the QP stiffen the legs to the gain bounds);
 - REST (the planner's stopping criterion fired): back to the standard QP, the posture
-  weight increased and the CoM task a set-point at the CoM position of the stop.
+  weight increased and the CoM task a set-point at the CoM position of the stop. The
+  posture reference is the posture of the stop, not the one at impact: with the hands
+  held on the wall, pulling toward the impact posture kept a lateral sway going.
+
+In the standard QP the robot is position controlled, as a real HRP-4 is: its servos hold
+the phase's posture reference with fixed stiff gains (``standard_gains``, the stiff PD
+baseline's) and the QP's torques are their feed-forward. Torque control alone, held for
+5 ms between ticks, let the arms' yaw and roll and a lateral sway drift and grow at rest
+(1-4 cm/s), whatever the posture gains of the QP.
 
 Without a planner (``adaptive-qp``, ref. [8]) TRACK damps the CoM velocity instead of
 following a plan (an instantaneous task with no foresight: sddot_ref = 0, sdot_ref = 0,
@@ -43,15 +50,21 @@ PHASES = ("pre", "impact", "track", "rest")
 class ControllerConfig:
     """Task weights per phase and the fallback gains of the whole-body controller.
 
+    ``posture_kp_pre`` [1/s^2] / ``posture_kd_pre`` [1/s]: the posture gains of the
+    standard QP (before the impact and at rest), stiff enough to hold the pre-impact
+    posture under the push (the paper assumes the pre-impact phase done; at the default
+    25 / 10 the hips yielded 15 deg) and the rest posture still (at 25 / 10 the arms'
+    yaw and roll and the body's lateral sway drifted at 1-2 cm/s).
     ``w_posture_track`` / ``w_posture_rest``: posture weight in TRACK ("relatively low")
     and in REST ("increased"); ``w_com``: CoM task weight; ``w_gain``: gain minimisation;
     ``fallback_stiffness_s`` [1/rad] and ``fallback_damping_s`` [s/rad]: the compliant
     gains K = tau_max * fallback_stiffness_s, B = tau_max * fallback_damping_s used when a
-    QP fails with no earlier adaptive command to hold; ``v_stop`` [m/s]: the rest speed
-    of the planner-free variant.
+    QP fails with no earlier adaptive command to hold; ``v_stop`` [m/s]: the rest speed of the planner-free variant.
     """
 
     w_posture_pre: float = 1.0
+    posture_kp_pre: float = 400.0
+    posture_kd_pre: float = 40.0
     w_posture_track: float = 1.0
     w_posture_rest: float = 10.0
     w_com: float = 10.0
@@ -75,6 +88,7 @@ class ControllerState:
     n_failures: int = 0
     last_stats: tuple = (0.0, 1.0, 0.0)
     s_rest: np.ndarray | None = None
+    q_rest: np.ndarray | None = None
     t_rest: float | None = None
     failures: list = field(default_factory=list)
 
@@ -101,7 +115,7 @@ class WholeBodyController(LeafSystem):
         *,
         with_planner: bool,
         config: ControllerConfig | None = None,
-        initial_gains=None,
+        standard_gains=None,
     ):
         super().__init__()
         self.config = cfg = config or ControllerConfig()
@@ -122,7 +136,8 @@ class WholeBodyController(LeafSystem):
         )
         self._q_init = np.asarray(q_init, float)
         zeros = np.zeros(n)
-        K0, B0 = initial_gains if initial_gains is not None else (zeros, zeros)
+        K0, B0 = standard_gains if standard_gains is not None else (zeros, zeros)
+        self._K_fixed, self._B_fixed = K0, B0
         initial = ServoCommand(self._q_init, zeros, K0, B0, zeros).to_vector()
 
         self._snap = self.DeclareAbstractInputPort("dynamics.snapshot", AbstractValue.Make(None))
@@ -227,12 +242,18 @@ class WholeBodyController(LeafSystem):
         phase = self._phase(old, context, snap)
         q_impact = self._q_ref.Eval(context)
         com = (snap.com, snap.com_velocity, snap.J_com, snap.Jdot_v_com)
-        s_rest, t_rest = old.s_rest, old.t_rest
+        s_rest, t_rest, q_rest = old.s_rest, old.t_rest, old.q_rest
         if phase == REST and s_rest is None:
-            s_rest, t_rest = snap.com.copy(), t
+            s_rest, t_rest, q_rest = snap.com.copy(), t, q.copy()
         zero3 = np.zeros(3)
         if phase == PRE:
-            tasks, adaptive = Tasks(q_ref=self._q_init, w_posture=cfg.w_posture_pre), False
+            tasks = Tasks(
+                q_ref=self._q_init,
+                w_posture=cfg.w_posture_pre,
+                posture_kp=cfg.posture_kp_pre,
+                posture_kd=cfg.posture_kd_pre,
+            )
+            adaptive = False
         elif phase == IMPACT:
             tasks, adaptive = Tasks(w_gain=cfg.w_gain), True
         elif phase == TRACK:
@@ -259,9 +280,11 @@ class WholeBodyController(LeafSystem):
             target = self._com_ref.Eval(context)[:3] if self._with_planner else s_rest
             tasks = Tasks(
                 com=(target, zero3, zero3),
-                q_ref=q_impact,
+                q_ref=q_rest,
                 w_com=cfg.w_com,
                 w_posture=cfg.w_posture_rest,
+                posture_kp=cfg.posture_kp_pre,
+                posture_kd=cfg.posture_kd_pre,
             )
             adaptive = False
         points = self.contact_points(snap, context)
@@ -274,6 +297,7 @@ class WholeBodyController(LeafSystem):
             n_solves=old.n_solves + 1,
             s_rest=s_rest,
             t_rest=t_rest,
+            q_rest=q_rest,
             last_stats=(result.solve_time_s, float(result.success), result.contact_residual),
         )
         n = self._n
@@ -284,7 +308,9 @@ class WholeBodyController(LeafSystem):
                 tau_ff = np.where(S, 0.0, result.tau)
                 command = ServoCommand(q_impact, zeros, result.K, result.B, tau_ff)
             else:
-                command = ServoCommand(q, zeros, zeros, zeros, result.tau)
+                # Standard mode: fixed (stiff) servo gains around the phase's posture, the
+                # QP's torque as feed-forward (module docstring).
+                command = ServoCommand(tasks.q_ref, zeros, self._K_fixed, self._B_fixed, result.tau)
             new.command = command.to_vector()
             new.K, new.B, new.tau = result.K, result.B, result.tau
         else:
