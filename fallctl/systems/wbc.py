@@ -59,7 +59,8 @@ class ControllerConfig:
     and in REST ("increased"); ``w_com``: CoM task weight; ``w_gain``: gain minimisation;
     ``fallback_stiffness_s`` [1/rad] and ``fallback_damping_s`` [s/rad]: the compliant
     gains K = tau_max * fallback_stiffness_s, B = tau_max * fallback_damping_s used when a
-    QP fails with no earlier adaptive command to hold; ``v_stop`` [m/s]: the rest speed of the planner-free variant.
+    QP fails with no earlier adaptive command to hold; ``v_stop`` [m/s]: the rest speed
+    of the planner-free variant.
     """
 
     w_posture_pre: float = 1.0
