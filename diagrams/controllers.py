@@ -7,6 +7,8 @@ function of the final diagram context returning the controller's summary figures
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from diagrams.planner import AddPlanner
@@ -34,6 +36,42 @@ def _add_pd(builder, scene, scenario, x0, command_input, handles):
     pd = builder.AddNamedSystem("pd_controller", PdController(q_ref, K, B))
     builder.Connect(pd.GetOutputPort("servo.command"), command_input)
     return {"controller": pd, "K": K, "B": B, "log_ports": {}}
+
+
+def _add_low_pd(builder, scene, scenario, x0, command_input, handles):
+    """Stiff PD until the impact is predicted, then fixed compliant gains (ref. [7])."""
+    plant, robot = scene.plant, scene.robot
+    q_ref = robot.joint_positions(x0[: plant.num_positions()])
+    H_diag = _joint_mass_diagonal(scene, handles["plant_context"])
+    K, B = stiff_pd_gains(robot.tau_max, H_diag, scenario.pd)
+    low = dataclasses.replace(
+        scenario.pd, saturation_error_rad=scenario.pd.low_saturation_error_rad
+    )
+    K1, B1 = stiff_pd_gains(robot.tau_max, H_diag, low)
+    dynamics = builder.AddNamedSystem("dynamics", DynamicsSystem(plant, robot))
+    builder.Connect(plant.get_state_output_port(), dynamics.GetInputPort("robot.state"))
+    impact = builder.AddNamedSystem(
+        "impact_detector", ImpactDetector(robot, scene.surfaces, scenario.control_period_s)
+    )
+    builder.Connect(
+        dynamics.GetOutputPort("dynamics.snapshot"), impact.GetInputPort("dynamics.snapshot")
+    )
+    builder.Connect(
+        handles["contact"].GetOutputPort("contact.limb_touch"),
+        impact.GetInputPort("contact.limb_touch"),
+    )
+    pd = builder.AddNamedSystem("pd_controller", PdController(q_ref, K, B, (K1, B1)))
+    builder.Connect(impact.GetOutputPort("impact.launched"), pd.GetInputPort("impact.detected"))
+    builder.Connect(pd.GetOutputPort("servo.command"), command_input)
+    return {
+        "controller": pd,
+        "impact": impact,
+        "K": K,
+        "B": B,
+        "K_low": K1,
+        "B_low": B1,
+        "log_ports": {"impact_launched": impact.GetOutputPort("impact.launched")},
+    }
 
 
 def _add_adaptive(builder, scene, scenario, x0, command_input, handles, with_planner: bool):
@@ -159,6 +197,7 @@ def _adaptive_summary(extras, context, logs, robot) -> dict:
 
 CONTROLLERS = {
     "pd": _add_pd,
+    "low-pd": _add_low_pd,
     "adaptive-qp": lambda *a: _add_adaptive(*a, with_planner=False),
     "adaptive-mpc": lambda *a: _add_adaptive(*a, with_planner=True),
 }

@@ -102,10 +102,15 @@ class PdConfig:
     mass-matrix entry (link + reflected rotor inertia) in the initial pose. H_ii ignores
     the rest of the body, so the whole-body sway over the ankles is far less damped than
     the joint alone: the default ratio 2 keeps that sway's decay under a second.
+    ``low_saturation_error_rad``: the ``low-pd`` controller's gains after impact (ref. [7],
+    Samy & Kheddar 2015: PD gains dropped at impact to fixed compliant values), the same
+    rule with a 10x larger saturation error: K_i = tau_max_i / 1 rad, B_i = 2 zeta
+    sqrt(K_i H_ii).
     """
 
     saturation_error_rad: float = 0.1
     damping_ratio: float = 2.0
+    low_saturation_error_rad: float = 1.0
 
 
 @dataclass
