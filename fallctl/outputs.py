@@ -58,7 +58,9 @@ def summarize(
     speed = np.linalg.norm(v_com, axis=1)
     hands = [LIMB_NAMES.index("lh"), LIMB_NAMES.index("rh")]
     feet = [LIMB_NAMES.index("lf"), LIMB_NAMES.index("rf")]
-    impact = first_time(t, wall[:, hands].max(axis=1) > 0.5)
+    # The first hand contact with the wall, or with the floor when there is no wall.
+    hand_contact = wall if wall[:, hands].any() else touch
+    impact = first_time(t, hand_contact[:, hands].max(axis=1) > 0.5)
     rest = rest_time(t, speed, rest_speed, impact)
     norms = np.linalg.norm(forces.reshape(len(t), 4, 3), axis=2)
     ratio = np.abs(tau_cmd) / np.asarray(tau_max)

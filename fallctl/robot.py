@@ -534,6 +534,30 @@ def _pre_impact() -> dict[str, float]:
     return q
 
 
+def _pre_impact_ground() -> dict[str, float]:
+    """Arms forward and down, for a forward fall onto the floor (palm pads lead)."""
+    d = _DEG
+    q = _half_sitting()
+    for side, roll in (("R", -8.0), ("L", 8.0)):
+        q.update(
+            {
+                f"{side}_SHOULDER_P": -50.0 * d,
+                f"{side}_SHOULDER_R": roll * d,
+                f"{side}_ELBOW_P": -20.0 * d,
+                f"{side}_WRIST_P": 0.0,
+            }
+        )
+    return q
+
+
+def _pre_impact_left() -> dict[str, float]:
+    """Left arm raised sideways, elbow bent, for a fall onto a wall on the robot's left."""
+    d = _DEG
+    q = _half_sitting()
+    q.update({"L_SHOULDER_R": 75.0 * d, "L_ELBOW_P": -30.0 * d, "L_SHOULDER_P": -10.0 * d})
+    return q
+
+
 def build_spec() -> RobotSpec:
     """Assemble the HRP-4-class table from the facts above."""
     links: dict[str, LinkSpec | None] = {}
@@ -617,7 +641,13 @@ def build_spec() -> RobotSpec:
         links=tuple(links[n] for n in links),
         joints=tuple(joints),
         limbs={name: limbs[name] for name in LIMB_NAMES},
-        poses={"zero": {}, "half_sitting": _half_sitting(), "pre_impact": _pre_impact()},
+        poses={
+            "zero": {},
+            "half_sitting": _half_sitting(),
+            "pre_impact": _pre_impact(),
+            "pre_impact_ground": _pre_impact_ground(),
+            "pre_impact_left": _pre_impact_left(),
+        },
     )
     spec.validate()
     return spec
