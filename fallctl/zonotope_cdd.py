@@ -57,7 +57,14 @@ def _check_cdd_hrep(A, b, X, C_s, d_s, tau_min, tau_max, tol: float) -> str | No
     touched = (slack > -tol).sum(axis=1)
     if touched.min() < 3:
         return f"a cdd row touches {touched.min()} mapped box vertices (< 3: not a facet)"
-    V = enumerate_vertices(A, b, method="brute_force", tol=tol)[0]  # raises if unbounded
+    # A polyhedron is unbounded iff some d != 0 has A d <= 0; then max +-e_i . x is
+    # unbounded for an i with d_i != 0, so these 6 LPs decide it. Float cdd was seen
+    # returning 12 rows of a 20-facet hand zonotope that left it open (half-sitting pose).
+    for u in np.vstack((np.eye(3), -np.eye(3))):
+        res = linprog(-u, A_ub=A, b_ub=b, bounds=[(None, None)] * 3, method="highs")
+        if res.status == 3:
+            return "the cdd H-rep is unbounded (facets dropped)"
+    V = enumerate_vertices(A, b, method="brute_force", tol=tol)[0]
     dist = np.sqrt(((V[:, None, :] - X[None, :, :]) ** 2).sum(axis=2)).min(axis=1)
     n = C_s.shape[1]
     A_eq = np.hstack((C_s, np.eye(3), -np.eye(3)))
@@ -79,7 +86,7 @@ def zonotope_hrep_cdd(
     The ``2^n`` box vertices are mapped through eq. 9, centred and scaled to O(1), and
     converted by float cdd; rows are normalised and near-duplicates removed. With ``check``
     the result is verified: every mapped vertex satisfies every row, every row touches >= 3
-    mapped vertices, and every vertex of the H-rep (found by the brute force, independently of
+    mapped vertices, the rows bound a polytope (6 LPs), and every vertex of the H-rep (found by the brute force, independently of
     cdd) is a mapped vertex or reachable by a torque in the box (an L1 LP). On a cdd error or
     a failed check the closed form is returned with ``method = "cdd->closed_form"`` and the
     reason.

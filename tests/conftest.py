@@ -19,3 +19,33 @@ def pd_fall():
 
 def pytest_configure(config):
     np.set_printoptions(precision=4, suppress=True)
+
+
+@pytest.fixture(scope="session")
+def wall_impact():
+    """(robot index, dynamics snapshot, surfaces) at the instant the impact is predicted
+    in the paper's wall fall (adaptive-mpc diagram, stopped at launch)."""
+    from pydrake.systems.analysis import Simulator
+
+    from diagrams.wall_fall import MakeFallDiagram
+    from fallctl.dynamics import PlantDynamics
+
+    fall = MakeFallDiagram(load_scenario(), "adaptive-mpc")
+    context = fall.create_context()
+    simulator = Simulator(fall.diagram, context)
+    impact = fall.extras["impact"]
+    t = 0.0
+    while t < 1.0:
+        t += 0.005
+        simulator.AdvanceTo(t)
+        if (
+            impact.GetOutputPort("impact.launched").Eval(impact.GetMyContextFromRoot(context))[0]
+            > 0.5
+        ):
+            break
+    plant = fall.scene.plant
+    pc = plant.GetMyContextFromRoot(context)
+    snap = PlantDynamics(plant, fall.scene.robot).snapshot(
+        plant.GetPositions(pc), plant.GetVelocities(pc), context.get_time()
+    )
+    return fall.scene.robot, snap, fall.scene.surfaces
