@@ -86,10 +86,10 @@ def zonotope_hrep_cdd(
     The ``2^n`` box vertices are mapped through eq. 9, centred and scaled to O(1), and
     converted by float cdd; rows are normalised and near-duplicates removed. With ``check``
     the result is verified: every mapped vertex satisfies every row, every row touches >= 3
-    mapped vertices, the rows bound a polytope (6 LPs), and every vertex of the H-rep (found by the brute force, independently of
-    cdd) is a mapped vertex or reachable by a torque in the box (an L1 LP). On a cdd error or
-    a failed check the closed form is returned with ``method = "cdd->closed_form"`` and the
-    reason.
+    mapped vertices, the rows bound a polytope (6 LPs), and every vertex of the H-rep
+    (found by the brute force, independently of cdd) is a mapped vertex or reachable by a
+    torque in the box (an L1 LP). On a cdd error or a failed check the closed form is
+    returned with ``method = "cdd->closed_form"`` and the reason.
 
     Parameters
     ----------
