@@ -145,6 +145,7 @@ class Tasks:
     w_gain: float | None = None
     posture_kp: float | None = None
     posture_kd: float | None = None
+    w_qddot: float | None = None
 
 
 @dataclass
@@ -364,7 +365,7 @@ class WholeBodyQP:
         prog.box.evaluator().set_bounds(lb, ub)
 
         # Cost 0.5 x^T Q x + b^T x from acceleration tasks w_t |J_t qdd - r_t|^2.
-        W = cfg.w_qddot * np.eye(nv)
+        W = (cfg.w_qddot if tasks.w_qddot is None else tasks.w_qddot) * np.eye(nv)
         r = np.zeros(nv)  # sum_t w_t J_t^T r_t
         if tasks.com is not None:
             w = cfg.w_com if tasks.w_com is None else tasks.w_com
@@ -412,11 +413,20 @@ class WholeBodyQP:
         qddot = A @ xs + a0
         lam = LAMBDA_SCALE * xs[prog.i_lam]
         forces = [generators[i] @ lam[4 * i : 4 * i + 4] for i in range(len(points))]
+        tau = T @ xs
         K = np.zeros(self.n)
         B = np.zeros(self.n)
         if adaptive:
+            # Gains within their bounds (OSQP meets them to its tolerance), and the torque
+            # and accelerations of exactly those gains: what the servos will apply.
             K[S] = np.clip(sigma_K * xs[prog.i_k], 0.0, self.K_max)
             B[S] = np.clip(sigma_B * xs[prog.i_b], 0.0, self.B_max)
+            tau[S] = K[S] * e_S - B[S] * v_S
+        # Torques within their limits too (the servos and the plant clamp them there).
+        tau = np.clip(tau, -self.tau_max, self.tau_max)
+        delta = np.zeros(nv)
+        delta[self.jv] = tau - T @ xs
+        qddot = qddot + cho_solve(factor, delta)
         residual = max(
             (float(np.abs(p.J @ qddot + np.asarray(p.Jdot_v).reshape(3)).max()) for p in points),
             default=0.0,
@@ -426,7 +436,7 @@ class WholeBodyQP:
             status=str(result.get_solution_result()),
             qddot=qddot,
             forces=forces,
-            tau=T @ xs,
+            tau=tau,
             K=K,
             B=B,
             lam=lam,

@@ -256,7 +256,9 @@ class WholeBodyController(LeafSystem):
             )
             adaptive = False
         elif phase == IMPACT:
-            tasks, adaptive = Tasks(w_gain=cfg.w_gain), True
+            # "All tasks are removed but the minimisation of the stiffness and damping"
+            # (section VI): the acceleration regulariser too, the contacts stay.
+            tasks, adaptive = Tasks(w_gain=cfg.w_gain, w_qddot=0.0), True
         elif phase == TRACK:
             if self._with_planner:
                 ref = self._com_ref.Eval(context)

@@ -1,0 +1,110 @@
+"""The paper's result, end to end: the adaptive-compliance closed loop on the wall fall."""
+
+import numpy as np
+import pytest
+
+from fallctl.config import load_scenario
+from fallctl.model_info import load_robot_plant
+from fallctl.robot import LIMB_NAMES, ROBOT
+from fallctl.scene import make_robot_index
+from fallctl.simulate import run_fall
+
+
+@pytest.fixture(scope="module")
+def mpc_fall():
+    return run_fall(load_scenario(), "adaptive-mpc", duration=1.8, replay=False, plots=False)
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return make_robot_index(load_robot_plant())
+
+
+def test_comes_to_rest_on_the_wall(mpc_fall):
+    s = mpc_fall.summary
+    assert s["impact_time_s"] is not None and s["launch_time_s"] <= s["impact_time_s"]
+    assert s["launch_time_s"] > s["impact_time_s"] - 0.03  # predicted at most 15 ms + a tick
+    assert s["stop_time_s"] is not None and s["stop_time_s"] > s["impact_time_s"]
+    assert s["time_to_rest_s"] is not None and s["final_com_speed_mps"] < 0.01
+    print(f"\nat rest {s['time_to_rest_s']:.3f} s after impact (paper: about 1.5 s)")
+    assert s["both_hands_touched_wall"] and s["feet_on_ground_throughout"]
+    assert max(s["peak_strike_force_N"].values()) == 0.0, "no head, trunk or arm strike"
+    t, touch = mpc_fall.logs["limb_touch"]
+    assert (touch[t > s["stop_time_s"] + 0.05][:, :2] > 0.5).all(), "hands stay on the wall"
+
+
+def test_no_qp_failure_and_plans_held_rarely(mpc_fall):
+    s = mpc_fall.summary
+    assert s["qp_failures"] == 0
+    assert s["planner_plans"] > 10 and s["planner_fallbacks"] <= 2
+    assert s["final_phase"] == "rest"
+
+
+def test_phase_sequence_of_section_vi(mpc_fall):
+    t, phase = mpc_fall.logs["phase"]
+    phase = phase[:, 0].astype(int)
+    order = [p for i, p in enumerate(phase) if i == 0 or p != phase[i - 1]]
+    assert order == [0, 1, 2, 3], order  # pre -> impact -> track -> rest
+    s = mpc_fall.summary
+    t_track = t[np.argmax(phase == 2)]
+    assert s["first_plan_time_s"] <= t_track + 1e-9
+
+
+def test_damping_dominates_stiffness_at_impact(mpc_fall, robot):
+    """Paper Fig. 4-5: at impact the error is near zero while the joints move fast, so
+    the damping term B qdot carries the compliant torque, not K e."""
+    s = mpc_fall.summary
+    t, gains = mpc_fall.logs["gains"]
+    tx, x = mpc_fall.logs["state"]
+    nq = 7 + len(robot.joint_names)
+    n = len(robot.joint_names)
+    q_ref = x[np.searchsorted(tx, s["launch_time_s"]), :nq][robot.q_index]
+    window = (t >= s["impact_time_s"]) & (t <= s["impact_time_s"] + 0.03)
+    k_part = b_part = 0.0
+    for i in np.flatnonzero(window):
+        xi = x[np.searchsorted(tx, t[i])]
+        q, v = xi[:nq][robot.q_index], xi[nq:][robot.v_index]
+        k_part += np.abs(gains[i, :n] * (q_ref - q)).sum()
+        b_part += np.abs(gains[i, n:] * v).sum()
+    print(
+        f"\nfirst 30 ms after impact: sum |K e| = {k_part:.0f} N m, sum |B qdot| = {b_part:.0f} N m"
+    )
+    assert b_part > 2 * k_part
+
+
+def test_commanded_torques_stay_near_the_limits(mpc_fall, robot):
+    """The QP bounds K e - B qdot by the limits at each 5 ms tick; the servo applies the PD
+    law at 1 ms, so during the impact the command can overshoot between ticks."""
+    t, tau = mpc_fall.logs["tau_commanded"]
+    ratio = np.abs(tau) / robot.tau_max
+    assert ratio.max() < 1.3
+    over = (ratio > 1.0).any(axis=1)
+    assert over.sum() * (t[1] - t[0]) < 0.03  # less than 30 ms of overshoot in total
+    _, applied = mpc_fall.logs["tau_applied"]
+    assert np.all(np.abs(applied) <= robot.tau_max + 1e-9)
+
+
+def test_summary_reports_the_controller_figures(mpc_fall):
+    s = mpc_fall.summary
+    for key in (
+        "planner_fallbacks",
+        "qp_failures",
+        "stop_time_s",
+        "peak_stiffness_Nm_per_rad",
+        "peak_damping_Nms_per_rad",
+        "qp_solve_time_median_ms",
+    ):
+        assert key in s
+    compliant = [j.name for j in ROBOT.joints if j.group in LIMB_NAMES]
+    assert set(s["peak_stiffness_Nm_per_rad"]) == set(compliant)
+    assert max(s["peak_damping_Nms_per_rad"].values()) > 0
+
+
+@pytest.mark.parametrize("controller", ["adaptive-qp", "low-pd"])
+def test_other_controllers_run_the_fall(controller):
+    r = run_fall(load_scenario(), controller, duration=0.9, replay=False, plots=False)
+    s = r.summary
+    assert s["impact_time_s"] is not None and not s["nan_detected"] and s["error"] is None
+    assert max(s["peak_strike_force_N"].values()) == 0.0
+    if controller == "adaptive-qp":
+        assert s["qp_failures"] == 0 and "planner_plans" not in s

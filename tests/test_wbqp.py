@@ -1,0 +1,144 @@
+"""The gain-adaptive whole-body QP (eq. 1) at recorded states of the wall fall."""
+
+import numpy as np
+import pytest
+from pydrake.multibody.math import SpatialForce
+from pydrake.multibody.plant import ExternallyAppliedSpatialForce
+
+from fallctl.model_info import load_robot_plant
+from fallctl.robot import LIMB_NAMES, ROBOT
+from fallctl.scene import make_robot_index
+from fallctl.wbqp import ContactPoint, Tasks, WholeBodyQP, pyramid_generators
+
+
+@pytest.fixture(scope="module")
+def setup(wall_impact):
+    robot, snap, surfaces = wall_impact
+    compliant = np.array([j.group in LIMB_NAMES for j in ROBOT.joints])
+    H_diag = np.diag(snap.H)[robot.v_index]
+    qp = WholeBodyQP(snap.H.shape[0], robot.v_index, robot.tau_max, compliant, H_diag, 10)
+    points, where = [], []
+    for c in LIMB_NAMES:
+        limb = ROBOT.limb(c)
+        E = surfaces[limb.surface].E
+        corners = limb.patch_corners() if limb.corner_geometries else np.zeros((1, 3))
+        J = snap.J_corners[c] if limb.corner_geometries else snap.J_ee[c]
+        Jd = snap.Jdot_v_corners[c] if limb.corner_geometries else snap.Jdot_v_ee[c]
+        for k, corner in enumerate(corners):
+            Jk, Jdk = J[3 * k : 3 * k + 3], Jd[3 * k : 3 * k + 3]
+            points.append(ContactPoint(c, Jk, Jdk, E, 0.7, Jk @ snap.v))
+            where.append((limb.ee_body, np.asarray(limb.p_BE) + corner))
+    return robot, snap, qp, points, where, compliant
+
+
+def solve(setup, adaptive, **task_kw):
+    robot, snap, qp, points, _, _ = setup
+    q, v = robot.joint_positions(snap.q), robot.joint_velocities(snap.v)
+    q_ref = q + 0.05 * np.sign(np.sin(np.arange(len(q))))  # a posture error to act on
+    tasks = Tasks(com=(snap.com, np.zeros(3), np.zeros(3)), q_ref=q_ref, **task_kw)
+    result = qp.solve(
+        snap.H,
+        snap.c,
+        q,
+        v,
+        points,
+        tasks,
+        adaptive=adaptive,
+        q_gain_ref=q_ref,
+        com=(snap.com, snap.com_velocity, snap.J_com, snap.Jdot_v_com),
+    )
+    return result, q, v, q_ref
+
+
+@pytest.mark.parametrize("adaptive", [False, True])
+def test_constraints_hold_at_the_solution(setup, adaptive):
+    robot, snap, qp, points, _, compliant = setup
+    r, q, v, q_ref = solve(setup, adaptive)
+    assert r.success, r.status
+    tau_max = robot.tau_max
+    assert np.all(np.abs(r.tau) <= tau_max * (1 + 2e-3))
+    # OSQP's tolerance (eps_abs 1e-3 in units of LAMBDA_SCALE = 10 N) bounds violations.
+    tol_f = 0.05  # [N]
+    assert r.lam.min() >= -tol_f
+    assert np.all(r.K >= 0) and np.all(r.B >= 0)
+    qdd_j = r.qddot[robot.v_index]
+    assert np.all(np.abs(qdd_j) <= qp.config.qddot_max * (1 + 1e-3))
+    # Every force lies in its friction pyramid (eq. 12).
+    for p, f in zip(points, r.forces, strict=True):
+        local = p.E.T @ f
+        assert local[2] >= -tol_f and np.all(np.abs(local[:2]) <= 0.7 * local[2] + tol_f)
+    if adaptive:
+        S = compliant
+        pd = np.clip(r.K * (q_ref - q) - r.B * v, -tau_max, tau_max)
+        np.testing.assert_allclose(r.tau[S], pd[S], atol=1e-6)
+        assert np.all(r.K[S] <= qp.K_max + 1e-6) and np.all(r.B[S] <= qp.B_max + 1e-6)
+        assert np.all(r.K[~S] == 0) and np.all(r.B[~S] == 0)
+    else:
+        assert np.all(r.K == 0) and np.all(r.B == 0)
+
+
+@pytest.mark.parametrize("adaptive", [False, True])
+def test_accelerations_are_the_plants_forward_dynamics(setup, adaptive):
+    """Drake's own forward dynamics (a continuous plant, articulated-body algorithm) under
+    the QP's torques and contact forces gives the QP's accelerations."""
+    robot, snap, _, points, where, _ = setup
+    r, _, _, _ = solve(setup, adaptive)
+    plant = load_robot_plant(time_step=0.0)
+    index = make_robot_index(plant)
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, snap.q)
+    plant.SetVelocities(context, snap.v)
+    plant.get_actuation_input_port().FixValue(context, index.to_actuation(r.tau))
+    forces = []
+    for (body, p_BQ), f in zip(where, r.forces, strict=True):
+        F = ExternallyAppliedSpatialForce()
+        F.body_index = plant.GetBodyByName(body).index()
+        F.p_BoBq_B = p_BQ
+        F.F_Bq_W = SpatialForce(np.zeros(3), f)
+        forces.append(F)
+    plant.get_applied_spatial_force_input_port().FixValue(context, forces)
+    vdot = plant.get_generalized_acceleration_output_port().Eval(context)
+    np.testing.assert_allclose(r.qddot, vdot, rtol=1e-6, atol=1e-6 * np.abs(vdot).max())
+
+
+def test_standing_standard_qp_holds_the_weight(setup):
+    """Standard QP, all contacts, posture and CoM at rest: the contact forces carry the
+    weight and the robot barely accelerates."""
+    robot, snap, qp, points, _, _ = setup
+    q, v = robot.joint_positions(snap.q), np.zeros(len(robot.joint_names))
+    r = qp.solve(
+        snap.H,
+        snap.c,
+        q,
+        v,
+        points,
+        Tasks(q_ref=q, com=(snap.com, np.zeros(3), np.zeros(3))),
+        adaptive=False,
+        com=(snap.com, np.zeros(3), snap.J_com, snap.Jdot_v_com),
+    )
+    assert r.success
+    total = sum(r.forces)
+    assert total[2] > 0.5 * snap.mass * 9.81  # the contacts push the robot up
+
+
+def test_gain_minimisation_alone_gives_zero_gains(setup):
+    """With only the gain term (the paper's impact phase) and no contact to keep, nothing
+    asks for torque; with the contacts, the gains the sticking task needs appear."""
+    robot, snap, qp, points, _, _ = setup
+    q, v = robot.joint_positions(snap.q), robot.joint_velocities(snap.v)
+    only_gains = Tasks(w_qddot=0.0)
+    r = qp.solve(snap.H, snap.c, q, v, [], only_gains, adaptive=True, q_gain_ref=q)
+    assert r.success
+    assert r.K.max() < 1e-3 * qp.K_max.max() and r.B.max() < 1e-3 * qp.B_max.max()
+    r = qp.solve(snap.H, snap.c, q, v, points, only_gains, adaptive=True, q_gain_ref=q)
+    assert r.success and r.B.max() > 1.0
+    # At impact the error is zero and the joints move: only damping can act.
+    assert r.K.max() < 1e-3 * qp.K_max.max()
+
+
+def test_pyramid_generators_span_eq_12():
+    E = np.eye(3)
+    G = pyramid_generators(E, 0.5)
+    np.testing.assert_allclose(np.linalg.norm(G, axis=0), 1.0)
+    for g in G.T:  # each edge is on the boundary |f_x| = |f_y| = mu f_z
+        assert abs(g[0]) == pytest.approx(0.5 * g[2]) and abs(g[1]) == pytest.approx(0.5 * g[2])
