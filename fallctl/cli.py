@@ -63,6 +63,27 @@ def _cmd_simulate(args) -> int:
     return 1 if (s["nan_detected"] or s.get("error")) else 0
 
 
+def _cmd_inspect(args) -> int:
+    from fallctl.config import load_scenario
+    from fallctl.inspection import format_summary, inspect_fall
+
+    scenario = load_scenario(args.scenario, text=args.scenario_text)
+    at = "impact" if args.at == "impact" else _time(args.at)
+    dump = inspect_fall(scenario, at)
+    print(format_summary(dump))
+    if args.json:
+        Path(args.json).write_text(json.dumps(dump, indent=1) + "\n")
+        print(f"full dump in {args.json}")
+    return 0
+
+
+def _time(text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise FallctlError(f"--at must be 'impact' or a time in seconds, got '{text}'") from None
+
+
 def _cmd_model_info(args) -> int:
     from fallctl.model_info import model_info
 
@@ -118,6 +139,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-replay", action="store_true", help="skip replay.html")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_simulate)
+
+    p = sub.add_parser("inspect", help="dump the planner's quantities at the impact (or T)")
+    p.add_argument("--scenario", help="scenario YAML file (default: the paper's wall fall)")
+    p.add_argument("--scenario-text", help="YAML overrides applied after --scenario")
+    p.add_argument("--at", default="impact", help="'impact' (default) or a time [s]")
+    p.add_argument("--json", help="write the full dump to this JSON file")
+    p.set_defaults(func=_cmd_inspect)
 
     p = sub.add_parser("model-info", help="print the robot model's facts")
     p.add_argument("--json", action="store_true", help="print JSON")
