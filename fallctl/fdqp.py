@@ -373,11 +373,13 @@ class ForceDistributionQP:
         s_a = cfg.k_ref * M * max(speed, cfg.min_speed)
         t0, k_lp = time.perf_counter(), math.nan
         k_lb = 0.0
+        x_lp = None
         if cfg.solver == "two_stage":
             self._lp.update(V, counts, M, sdot0, g, s_g, s_a, 0.0, cfg.k_max)
-            res = self._clp.Solve(self._lp.prog)
-            self._raise_if_failed(res, self._lp, verts, limbs, M, g, "max-k LP (Clp)")
-            k_lp = float(res.GetSolution(self._lp.x)[2 * self._lp.n])
+            res_lp = self._clp.Solve(self._lp.prog)
+            self._raise_if_failed(res_lp, self._lp, verts, limbs, M, g, "max-k LP (Clp)")
+            x_lp = res_lp.GetSolution(self._lp.x)
+            k_lp = float(x_lp[2 * self._lp.n])
             k_lb = (1.0 - cfg.k_slack) * k_lp
         qp.update(V, counts, M, sdot0, g, s_g, s_a, k_lb, cfg.k_max, self._pairs)
         res = self._clarabel.Solve(qp.prog, None, self._options)
@@ -386,8 +388,31 @@ class ForceDistributionQP:
             # of the wall fall (degenerate k = 0 steps); its default tolerance solves them.
             res = self._clarabel.Solve(qp.prog, None, self._options_loose)
         solve_time = time.perf_counter() - t0
-        self._raise_if_failed(res, qp, verts, limbs, M, g, "FDQP (Clarabel)")
-        x = res.GetSolution(qp.x)
+        status = res.get_solution_result().name
+        if not res.is_success() and x_lp is not None:
+            # Below ~2 cm/s the balance QP is badly scaled (k near k_max, tiny momentum) and
+            # Clarabel can fail at both tolerances; the max-k LP's alphas satisfy eq. 22-27
+            # (only the balance of eq. 28 is lost), so they are used instead.
+            x, status = x_lp[: 2 * qp.n + 1], "lp_fallback"
+            _verify(
+                limbs,
+                verts,
+                {c: x[o : o + m] for c, o, m in zip(limbs, qp.offsets, counts, strict=True)},
+                {
+                    c: x[qp.n + o : qp.n + o + m]
+                    for c, o, m in zip(limbs, qp.offsets, counts, strict=True)
+                },
+                float(x[2 * qp.n]),
+                M,
+                sdot0,
+                g,
+                cfg,
+                self._lp.prog,
+                res_lp,
+            )
+        else:
+            self._raise_if_failed(res, qp, verts, limbs, M, g, "FDQP (Clarabel)")
+            x = res.GetSolution(qp.x)
         k = float(x[2 * qp.n])
         alpha_g = {c: x[o : o + m] for c, o, m in zip(limbs, qp.offsets, counts, strict=True)}
         alpha_a = {
@@ -421,7 +446,7 @@ class ForceDistributionQP:
             degenerate_reason="+".join(reasons),
             k_capped=k >= cfg.k_max * (1.0 - 1e-6),
             solver=cfg.solver,
-            status=res.get_solution_result().name,
+            status=status,
             solve_time=solve_time,
         )
 

@@ -1,0 +1,62 @@
+"""Recorded states of the paper's wall fall, shared by the planner and WBQP benchmarks.
+
+``record(path)`` simulates the fall under adaptive-mpc and saves, from the impact on,
+the whole-body snapshot at every MPC period and the inputs of every whole-body QP tick.
+"""
+
+import copy
+import pickle
+from pathlib import Path
+
+from pydrake.systems.analysis import Simulator
+
+from diagrams.wall_fall import MakeFallDiagram
+from fallctl.config import load_scenario
+
+CACHE = Path(__file__).resolve().parent / ".recorded_wall_fall.pkl"
+
+
+def record(path: Path = CACHE, duration: float = 2.0) -> dict:
+    fall = MakeFallDiagram(load_scenario(), "adaptive-mpc")
+    context = fall.create_context()
+    wbc = fall.extras["controller"]
+    qp_calls = []
+    solve = wbc.qp.solve
+
+    def recording_solve(*args, **kwargs):
+        qp_calls.append((copy.deepcopy(args), copy.deepcopy(kwargs)))
+        return solve(*args, **kwargs)
+
+    wbc.qp.solve = recording_solve
+    dynamics = fall.extras["dynamics"]
+    impact = fall.extras["impact"]
+    simulator = Simulator(fall.diagram, context)
+    snapshots, t = [], 0.0
+    while t < duration:
+        t += fall.scenario.mpc_period_s
+        simulator.AdvanceTo(t)
+        ic = impact.GetMyContextFromRoot(context)
+        if impact.GetOutputPort("impact.launched").Eval(ic)[0] > 0.5:
+            active = impact.GetOutputPort("contacts.active").Eval(ic)
+            snap = dynamics.GetOutputPort("dynamics.snapshot").Eval(
+                dynamics.GetMyContextFromRoot(context)
+            )
+            snapshots.append((snap, active.copy()))
+    qp = wbc.qp
+    data = {
+        "snapshots": snapshots,
+        "qp_calls": qp_calls,
+        "qp_args": (qp.nv, qp.jv, qp.tau_max, wbc.compliant, qp.P),
+        "surfaces": fall.scene.surfaces,
+        "mu": fall.scenario.contact.mu,
+    }
+    with open(path, "wb") as f:
+        pickle.dump(data, f)
+    return data
+
+
+def load(path: Path = CACHE, refresh: bool = False) -> dict:
+    if refresh or not path.exists():
+        return record(path)
+    with open(path, "rb") as f:
+        return pickle.load(f)
