@@ -120,10 +120,11 @@ class FdqpConfig:
     alpha_tol : float
         [-] Accepted violation of eq. 24-26 by the solver.
     clarabel_tol : float
-        [-] Clarabel's tol_gap_abs, tol_gap_rel and tol_feas. Its default 1e-8 leaves the
-        shares, fixed only by the weak w_alpha term along the cost's flat directions, loose
-        by ~0.5 N; 1e-10 pins them to ~1e-5 N at no measurable cost. A solve that fails at
-        this tolerance is retried at 1e-8.
+        [-] Clarabel's tol_gap_abs, tol_gap_rel and tol_feas (its default, 1e-8). The shares
+        are fixed only by the weak w_alpha term along the cost's flat directions, so they
+        are loose by ~0.5 N at 1e-8 (1e-5 N at 1e-10); but on the robot's polytopes (4 limbs
+        x 31-34 vertices, recorded wall-fall states) 1e-10 took 23 ms per solve against
+        3.5 ms, and failed more often. A solve that fails is retried at 1e-6.
     min_capacity : int
         Vertex slots allocated per limb at least; a limb with more vertices than slots gets
         ceil(1.25 n_c) slots (the programs are rebuilt).
@@ -143,7 +144,7 @@ class FdqpConfig:
     k_slack: float = 0.05
     eq_tol: float = 1e-6
     alpha_tol: float = 1e-6
-    clarabel_tol: float = 1e-10
+    clarabel_tol: float = 1e-8
     min_capacity: int = 8
 
     def __post_init__(self):
@@ -318,7 +319,7 @@ class ForceDistributionQP:
         self._options_loose = SolverOptions()
         for name in ("tol_gap_abs", "tol_gap_rel", "tol_feas"):
             self._options.SetOption(ClarabelSolver.id(), name, self.config.clarabel_tol)
-            self._options_loose.SetOption(ClarabelSolver.id(), name, 1e-8)
+            self._options_loose.SetOption(ClarabelSolver.id(), name, 1e-6)
 
     @property
     def program(self) -> MathematicalProgram | None:
@@ -384,8 +385,8 @@ class ForceDistributionQP:
         qp.update(V, counts, M, sdot0, g, s_g, s_a, k_lb, cfg.k_max, self._pairs)
         res = self._clarabel.Solve(qp.prog, None, self._options)
         if not res.is_success():
-            # At tol 1e-10 Clarabel ran out of iterations (or progress) on 1 in 5 re-plans
-            # of the wall fall (degenerate k = 0 steps); its default tolerance solves them.
+            # Clarabel can run out of iterations (or progress) on degenerate re-plans of the
+            # wall fall (k = 0 steps); a looser tolerance solves most of them.
             res = self._clarabel.Solve(qp.prog, None, self._options_loose)
         solve_time = time.perf_counter() - t0
         status = res.get_solution_result().name
