@@ -58,7 +58,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.solvers import MathematicalProgram, OsqpSolver, SolverOptions
-from scipy.linalg import cho_factor, cho_solve
+from scipy.linalg import lapack
 
 from fallctl.errors import NonFiniteInputError
 
@@ -270,6 +270,7 @@ class WholeBodyQP:
             False: _Program(4 * P, np.arange(n), 0, n, cfg),
             True: _Program(4 * P, self.NS, nS, n, cfg),
         }
+        self._generators = {}  # friction-pyramid edges per (surface rotation, mu)
         self._solver = OsqpSolver()
         self._options = SolverOptions()
         for key, value in (
@@ -343,13 +344,19 @@ class WholeBodyQP:
         B_in = np.zeros((nv, prog.nx))
         generators = []
         for i, p in enumerate(points):
-            G = pyramid_generators(p.E, p.mu)
+            key = (p.E.tobytes(), p.mu)
+            G = self._generators.get(key)
+            if G is None:
+                G = self._generators[key] = pyramid_generators(p.E, p.mu)
             generators.append(G)
             B_in[:, 4 * i : 4 * i + 4] = LAMBDA_SCALE * (p.J.T @ G)
         B_in[self.jv] += T
-        factor = cho_factor(H)
-        A = cho_solve(factor, B_in)
-        a0 = -cho_solve(factor, np.asarray(c))
+        L, info = lapack.dpotrf(H, lower=1)
+        if info != 0:
+            raise NonFiniteInputError(f"whole-body QP: the mass matrix is not positive definite "
+                                      f"(LAPACK dpotrf info {info})")
+        Aa0 = lapack.dpotrs(L, np.column_stack([B_in, -np.asarray(c)]), lower=1)[0]
+        A, a0 = Aa0[:, :-1], Aa0[:, -1]
 
         lo, hi = (-cfg.qddot_max, cfg.qddot_max) if qddot_bounds is None else qddot_bounds
         prog.accel.evaluator().UpdateCoefficients(A[self.jv], lo - a0[self.jv], hi - a0[self.jv])
@@ -426,7 +433,7 @@ class WholeBodyQP:
         tau = np.clip(tau, -self.tau_max, self.tau_max)
         delta = np.zeros(nv)
         delta[self.jv] = tau - T @ xs
-        qddot = qddot + cho_solve(factor, delta)
+        qddot = qddot + lapack.dpotrs(L, delta, lower=1)[0]
         residual = max(
             (float(np.abs(p.J @ qddot + np.asarray(p.Jdot_v).reshape(3)).max()) for p in points),
             default=0.0,
