@@ -1,0 +1,59 @@
+"""The planner alone (no whole-body controller) from the wall-impact state: the reduced
+model of eq. 14-15 driven by its own plans until the 1 cm/s stop (paper section V)."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from fallctl.planner import ReducedModelPlanner, nearest_surfaces
+from fallctl.robot import LIMB_NAMES
+from fallctl.scene import GRAVITY
+
+
+def run_reduced_model(wall_impact, mode, t_max=2.0):
+    robot, snap, surfaces = wall_impact
+    planner = ReducedModelPlanner(robot)
+    planner.lmpcs.mode = mode
+    step0 = planner.new_step(snap, LIMB_NAMES)
+    planner.polytopes(snap, LIMB_NAMES, nearest_surfaces(snap, surfaces), 0.7, step0)
+    s, sdot = snap.com.copy(), snap.com_velocity.copy()
+    T, M = planner.config.lmpc.T, planner.mass
+    t, speeds, forces = 0.0, [], []
+    while t < t_max:
+        speeds.append(np.linalg.norm(sdot))
+        if speeds[-1] < planner.config.v_stop:
+            return t, np.array(speeds), forces
+        # Re-plan from the current reduced state, the polytopes of the impact state held.
+        step = planner.new_step(snap, LIMB_NAMES)
+        step.polytopes, step.force_maps = step0.polytopes, step0.force_maps
+        state = dataclasses.replace(snap, com=s, com_velocity=sdot)
+        planner.distribute(state, step)
+        planner.brake(state, step)
+        assert step.success, step.reason
+        F = sum(r.U[0] for r in step.limb_results.values())
+        forces.append({c: r.U[0] for c, r in step.limb_results.items()})
+        a = F / M + GRAVITY  # eq. 37, held over one MPC step
+        s = s + T * sdot + 0.5 * T**2 * a
+        sdot = sdot + T * a
+        t += T
+    return None, np.array(speeds), forces
+
+
+def test_reduced_model_stops_within_its_polytopes(wall_impact):
+    t_stop, speeds, forces = run_reduced_model(wall_impact, "sequential")
+    assert t_stop is not None, f"speed stalled at {speeds[-1]:.3f} m/s"
+    print(f"\nreduced model: from {speeds[0]:.2f} m/s to < 1 cm/s in {t_stop:.3f} s "
+          f"({len(speeds) - 1} re-plans)")
+    assert t_stop < 1.0
+    # The speed decreases (the first plans brake hard, then it settles).
+    assert speeds[len(speeds) // 2] < 0.5 * speeds[0]
+
+
+def test_parallel_and_sequential_paths_agree(wall_impact):
+    a = run_reduced_model(wall_impact, "sequential")
+    b = run_reduced_model(wall_impact, "threads")
+    assert a[0] == pytest.approx(b[0])
+    for fa, fb in zip(a[2], b[2], strict=True):
+        for c in fa:
+            np.testing.assert_allclose(fa[c], fb[c], atol=1e-6)
