@@ -1,7 +1,8 @@
 """Recorded states of the paper's wall fall, shared by the planner and WBQP benchmarks.
 
-``record(path)`` simulates the fall under adaptive-mpc and saves, from the impact on,
-the whole-body snapshot at every MPC period and the inputs of every whole-body QP tick.
+``record(path)`` simulates the fall under adaptive-mpc and saves the whole-body snapshot at
+every MPC period from the launch of the planner to its stop, and the inputs of every
+whole-body QP tick.
 """
 
 import copy
@@ -12,6 +13,7 @@ from pydrake.systems.analysis import Simulator
 
 from diagrams.wall_fall import MakeFallDiagram
 from fallctl.config import load_scenario
+from fallctl.systems.planner import LmpcSystem
 
 CACHE = Path(__file__).resolve().parent / ".recorded_wall_fall.pkl"
 
@@ -36,7 +38,9 @@ def record(path: Path = CACHE, duration: float = 2.0) -> dict:
         t += fall.scenario.mpc_period_s
         simulator.AdvanceTo(t)
         ic = impact.GetMyContextFromRoot(context)
-        if impact.GetOutputPort("impact.launched").Eval(ic)[0] > 0.5:
+        planner = LmpcSystem.planner_state(fall.extras["lmpc"].GetMyContextFromRoot(context))
+        # The states the planner really plans from: launched, not stopped yet.
+        if impact.GetOutputPort("impact.launched").Eval(ic)[0] > 0.5 and not planner.stopped:
             active = impact.GetOutputPort("contacts.active").Eval(ic)
             snap = dynamics.GetOutputPort("dynamics.snapshot").Eval(
                 dynamics.GetMyContextFromRoot(context)
