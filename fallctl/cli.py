@@ -1,6 +1,7 @@
 """The ``fallctl`` command line.
 
 fallctl simulate [--scenario FILE] [--controller NAME] [--duration S] [--out DIR]
+fallctl compare [--scenarios ...] [--controllers ...] [--out DIR] [--jobs N] [--duration S]
 fallctl model-info [--json]
 fallctl build-model [PATH]
 """
@@ -84,6 +85,29 @@ def _time(text: str) -> float:
         raise FallctlError(f"--at must be 'impact' or a time in seconds, got '{text}'") from None
 
 
+def _cmd_compare(args) -> int:
+    from fallctl.compare import DEFAULT_OUT as COMPARE_OUT
+    from fallctl.compare import run_comparison
+
+    out = Path(args.out) if args.out else COMPARE_OUT
+    rows = run_comparison(
+        args.scenarios,
+        args.controllers,
+        out,
+        duration_s=args.duration,
+        jobs=args.jobs,
+        replay=not args.no_replay,
+        progress=not args.quiet,
+    )
+    bad = [r for r in rows if r.get("status") != "ok"]
+    print(
+        f"{len(rows)} runs, {len(rows) - len(bad)} ok"
+        + (f", {len(bad)} failed or stopped early" if bad else "")
+        + f"; metrics in {out / 'metrics.csv'}, report in {out / 'report.html'}"
+    )
+    return 1 if bad else 0
+
+
 def _cmd_model_info(args) -> int:
     from fallctl.model_info import model_info
 
@@ -146,6 +170,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--at", default="impact", help="'impact' (default) or a time [s]")
     p.add_argument("--json", help="write the full dump to this JSON file")
     p.set_defaults(func=_cmd_inspect)
+
+    p = sub.add_parser("compare", help="run scenarios x controllers, write metrics and a report")
+    p.add_argument(
+        "--scenarios",
+        nargs="+",
+        metavar="NAME_OR_FILE",
+        help="scenario names (files of scenarios/) or YAML paths (default: all of scenarios/)",
+    )
+    p.add_argument(
+        "--controllers", nargs="+", metavar="NAME", help="controller names (default: all)"
+    )
+    p.add_argument("--out", help="output folder (default: out/compare)")
+    p.add_argument("--jobs", type=int, help="parallel worker processes (default: the cores)")
+    p.add_argument("--duration", type=float, help="simulated time of each run [s]")
+    p.add_argument("--no-replay", action="store_true", help="skip each run's replay.html")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.set_defaults(func=_cmd_compare)
 
     p = sub.add_parser("model-info", help="print the robot model's facts")
     p.add_argument("--json", action="store_true", help="print JSON")

@@ -11,7 +11,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
 
 from fallctl.errors import NonFiniteInputError
 from fallctl.scene import RobotIndex
@@ -62,7 +63,13 @@ class JointServo(LeafSystem):
         self._state = self.DeclareVectorInputPort("robot.state", n_q + n_v)
         self._command = self.DeclareVectorInputPort("servo.command", ServoCommand.size(n))
         self._nq = n_q
-        deps = {self._state.ticket(), self._command.ticket()}
+        # The three outputs share one evaluation of the law per plant step.
+        self._tau = self.DeclareCacheEntry(
+            "tau_commanded",
+            ValueProducer(lambda: AbstractValue.Make(np.zeros(n)), self._calc_tau),
+            prerequisites_of_calc={self._state.ticket(), self._command.ticket()},
+        )
+        deps = {self._tau.ticket()}
         self.DeclareVectorOutputPort(
             "robot.actuation", BasicVector(n), self._calc_actuation, prerequisites_of_calc=deps
         )
@@ -73,7 +80,13 @@ class JointServo(LeafSystem):
             "robot.tau_applied", BasicVector(n), self._calc_applied, prerequisites_of_calc=deps
         )
 
+    def _calc_tau(self, context, value):
+        value.set_value(self._law(context))
+
     def _commanded(self, context) -> np.ndarray:
+        return self._tau.Eval(context)
+
+    def _law(self, context) -> np.ndarray:
         x = self._state.Eval(context)
         c = self._command.Eval(context)
         n = len(self._robot.joint_names)
