@@ -24,8 +24,6 @@ from fallctl.systems.monitors import ComMonitor, ContactMonitor
 from fallctl.systems.push import PushSystem
 from fallctl.systems.servo import JointServo
 
-TORSO_BODY = "CHEST_Y_LINK"  # the robot table's torso: the push acts on its back
-
 # Logged signals: name -> (unit, description).
 SIGNALS = {
     "state": ("rad, m, rad/s, m/s", "plant state [q; v]"),
@@ -106,7 +104,7 @@ def MakeFallDiagram(
     plant = scene.plant
     x0 = initial_state(scene, scenario)
 
-    torso = plant.GetBodyByName(TORSO_BODY)
+    torso = plant.GetBodyByName(ROBOT.torso_body)
     direction = np.asarray(scenario.push.direction, float)
     push = builder.AddNamedSystem(
         "push",

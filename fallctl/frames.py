@@ -9,19 +9,6 @@ import numpy as np
 from fallctl.model_info import load_robot_plant
 from fallctl.robot import ROBOT
 
-# Chains drawn as polylines, by body name (model facts: the robot table's bodies).
-_CHAINS = {
-    "trunk": ["WAIST", "CHEST_Y_LINK", "NECK_P_LINK"],
-    "leg": ["WAIST", "{s}_HIP_P_LINK", "{s}_KNEE_P_LINK", "{s}_ANKLE_R_LINK", "{s}f_contact"],
-    "arm": [
-        "CHEST_Y_LINK",
-        "{s}_SHOULDER_Y_LINK",
-        "{s}_ELBOW_P_LINK",
-        "{s}_WRIST_R_LINK",
-        "{s}h_contact",
-    ],
-}
-
 
 def _points(plant, context, names):
     out = []
@@ -61,10 +48,9 @@ def plot_frames(
     for ax, ti in zip(axes, times, strict=True):
         k = int(np.clip(np.searchsorted(t, ti), 0, len(t) - 1))
         plant.SetPositions(context, x[k, :nq])
-        for kind, chain in _CHAINS.items():
+        for kind, chain in ROBOT.sketch_chains.items():
             for side in ("R", "L") if kind != "trunk" else ("",):
-                s = side.lower() if side else ""
-                names = [n.format(s=side) if "{s}_" in n else n.format(s=s) for n in chain]
+                names = [n.format(s=side, c=side.lower()) for n in chain]
                 p = _points(plant, context, names)
                 ax.plot(
                     p[:, 0],
@@ -75,7 +61,7 @@ def plot_frames(
                     color={"trunk": "k", "leg": "C0", "arm": "C1"}[kind],
                     alpha=1.0 if side != "L" else 0.4,
                 )
-        head = _points(plant, context, ["NECK_P_LINK"])[0]
+        head = _points(plant, context, [ROBOT.sketch_chains["trunk"][-1]])[0]
         ax.add_patch(plt.Circle((head[0] + 0.01, head[2] + 0.02), 0.075, fill=False, color="k"))
         ax.axhline(0.0, color="0.4", lw=1)
         wall = surfaces.get("wall")

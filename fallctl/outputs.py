@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fallctl.robot import LIMB_NAMES
+from fallctl.robot import LIMB_NAMES, ROBOT
 
 LogDict = dict[str, tuple[np.ndarray, np.ndarray]]
 
@@ -193,7 +193,7 @@ def _save(fig, path: Path) -> Path:
     return path
 
 
-PAPER_JOINTS = ("R_HIP_P", "R_KNEE_P", "R_ANKLE_P", "R_SHOULDER_P", "R_ELBOW_P", "R_WRIST_P")
+PAPER_JOINTS = ROBOT.figure_joints
 
 
 def plot_paper_figures(

@@ -123,7 +123,14 @@ class LimbSpec:
 
 @dataclass(frozen=True)
 class RobotSpec:
-    """The whole table: links, joints (in tree order), limbs and named poses [rad]."""
+    """The whole table: links, joints (in tree order), limbs and named poses [rad].
+
+    Also the few facts other modules need about bodies: ``torso_body`` (pushed on its
+    back), ``strike_groups`` (non-limb collision geometries by group, whose contacts with
+    the environment are strikes), ``figure_joints`` (the right-side joints of the paper's
+    Fig. 4-5) and ``sketch_chains`` (bodies or frames joined in side-view drawings; ``{s}``
+    is the side R/L and ``{c}`` its limb prefix r/l).
+    """
 
     name: str
     root: str
@@ -131,6 +138,10 @@ class RobotSpec:
     joints: tuple[JointSpec, ...]
     limbs: dict[str, LimbSpec]
     poses: dict[str, dict[str, float]] = field(default_factory=dict)
+    torso_body: str = ""
+    strike_groups: dict[str, tuple[str, ...]] = field(default_factory=dict)
+    figure_joints: tuple[str, ...] = ()
+    sketch_chains: dict[str, tuple[str, ...]] = field(default_factory=dict)
 
     @property
     def joint_names(self) -> tuple[str, ...]:
@@ -647,6 +658,38 @@ def build_spec() -> RobotSpec:
             "pre_impact": _pre_impact(),
             "pre_impact_ground": _pre_impact_ground(),
             "pre_impact_left": _pre_impact_left(),
+        },
+        torso_body="CHEST_Y_LINK",
+        strike_groups={
+            "arm": tuple(f"{s}_{part}" for s in SIDES for part in ("UPPER_ARM", "FOREARM")),
+            "leg": tuple(f"{s}_{part}" for s in SIDES for part in ("THIGH", "SHANK")),
+            "trunk": ("WAIST_BOX", "TORSO_BOX"),
+            "head": ("HEAD",),
+        },
+        figure_joints=(
+            "R_HIP_P",
+            "R_KNEE_P",
+            "R_ANKLE_P",
+            "R_SHOULDER_P",
+            "R_ELBOW_P",
+            "R_WRIST_P",
+        ),
+        sketch_chains={
+            "trunk": ("WAIST", "CHEST_Y_LINK", "NECK_P_LINK"),
+            "leg": (
+                "WAIST",
+                "{s}_HIP_P_LINK",
+                "{s}_KNEE_P_LINK",
+                "{s}_ANKLE_R_LINK",
+                "{c}f_contact",
+            ),
+            "arm": (
+                "CHEST_Y_LINK",
+                "{s}_SHOULDER_Y_LINK",
+                "{s}_ELBOW_P_LINK",
+                "{s}_WRIST_R_LINK",
+                "{c}h_contact",
+            ),
         },
     )
     spec.validate()

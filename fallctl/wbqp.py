@@ -353,8 +353,10 @@ class WholeBodyQP:
         B_in[self.jv] += T
         L, info = lapack.dpotrf(H, lower=1)
         if info != 0:
-            raise NonFiniteInputError(f"whole-body QP: the mass matrix is not positive definite "
-                                      f"(LAPACK dpotrf info {info})")
+            raise NonFiniteInputError(
+                f"whole-body QP: the mass matrix is not positive definite "
+                f"(LAPACK dpotrf info {info})"
+            )
         Aa0 = lapack.dpotrs(L, np.column_stack([B_in, -np.asarray(c)]), lower=1)[0]
         A, a0 = Aa0[:, :-1], Aa0[:, -1]
 

@@ -9,21 +9,7 @@ from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
 
 from fallctl.robot import LIMB_NAMES
 
-# Non-limb robot geometry, grouped for strike detection: name prefix -> group.
 STRIKE_GROUPS = ("arm", "leg", "trunk", "head")
-
-
-def _strike_group(geometry_name: str) -> str | None:
-    n = geometry_name.upper()
-    if "ARM" in n:
-        return "arm"
-    if "THIGH" in n or "SHANK" in n:
-        return "leg"
-    if "WAIST" in n or "TORSO" in n:
-        return "trunk"
-    if "HEAD" in n:
-        return "head"
-    return None
 
 
 class ContactMonitor(LeafSystem):
@@ -52,6 +38,9 @@ class ContactMonitor(LeafSystem):
             for limb in robot_spec.limbs.values()
             for i, g in enumerate(limb.corner_geometries)
         }
+        strike_group = {
+            g: group for group, names in robot_spec.strike_groups.items() for g in names
+        }
         self._corner_of = {}
         for gid in inspector.GetAllGeometryIds():
             name = inspector.GetName(gid).split("::")[-1]
@@ -60,7 +49,7 @@ class ContactMonitor(LeafSystem):
             if name in limb_geometry:
                 self._limb_of[gid] = LIMB_NAMES.index(limb_geometry[name])
             else:
-                group = _strike_group(name)
+                group = strike_group.get(name)
                 if group is not None:
                     self._group_of[gid] = STRIKE_GROUPS.index(group)
         self._results = self.DeclareAbstractInputPort(
