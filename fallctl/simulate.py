@@ -51,6 +51,20 @@ class _Progress:
             sys.stderr.write("\n")
 
 
+_MESHCAT: Meshcat | None = None
+
+
+def _meshcat() -> Meshcat:
+    """The process's Meshcat, emptied: a Meshcat keeps its server (a port of 7000-7099 and
+    its threads) until the process exits, so runs in one process share one."""
+    global _MESHCAT
+    if _MESHCAT is None:
+        _MESHCAT = Meshcat()
+    _MESHCAT.Delete()
+    _MESHCAT.DeleteRecording()
+    return _MESHCAT
+
+
 def write_plots(
     out_dir: Path, logs: dict, summary: dict, fall, *, title: str, model_path=None
 ) -> list[Path]:
@@ -109,7 +123,7 @@ def run_fall(
     kept and ``summary["nan_detected"]`` says so.
     """
     duration = scenario.duration_s if duration is None else duration
-    meshcat = Meshcat() if (out_dir is not None and replay) else None
+    meshcat = _meshcat() if (out_dir is not None and replay) else None
     fall = MakeFallDiagram(scenario, controller, meshcat=meshcat, model_path=model_path)
     context = fall.create_context()
     check_initial_clearance(fall.scene, context)
