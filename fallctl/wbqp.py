@@ -79,7 +79,11 @@ class WbqpConfig:
     accelerations; ``contact_damping`` [1/s] is k_v. ``stiffness_max_over_tau`` [1/rad] and
     ``damping_max_over_tau`` [s/rad] set K_max = tau_max * stiffness_max_over_tau and
     B_max = tau_max * damping_max_over_tau, B_max also capped at ``servo_damping_cap``
-    H_ii / ``servo_dt`` so that the explicit 1 ms servo stays stable; ``qddot_max``
+    H_ii / ``servo_dt`` so that the explicit 1 ms servo stays stable. The QP bounds
+    K e - B qdot at its 5 ms tick, but the servo applies the law at 1 ms while qdot
+    changes: with B_max = 5 tau_max s/rad the commanded torque of the wrists overshot
+    their limits 3-17 times between ticks; 1 s/rad (the damping that saturates at
+    1 rad/s) kept every wall fall within 1.6 times (scenarios/, 3 s runs); ``qddot_max``
     [rad/s^2] bounds joint accelerations, ``force_max`` [N] each generator weight.
     ``eps_abs``, ``eps_rel``: OSQP tolerances (scaled units). Replaying the 400 ticks of a
     wall fall, 1e-3 left the objective within 1e-5 (median) and 1e-3 (worst) of
@@ -102,7 +106,7 @@ class WbqpConfig:
     posture_kp: float = 25.0
     posture_kd: float = 10.0
     stiffness_max_over_tau: float = 50.0
-    damping_max_over_tau: float = 5.0
+    damping_max_over_tau: float = 1.0
     servo_damping_cap: float = 0.9
     servo_dt: float = 0.001
     qddot_max: float = 500.0

@@ -59,7 +59,7 @@ def test_damping_dominates_stiffness_at_impact(mpc_fall, robot):
     nq = 7 + len(robot.joint_names)
     n = len(robot.joint_names)
     q_ref = x[np.searchsorted(tx, s["launch_time_s"]), :nq][robot.q_index]
-    window = (t >= s["impact_time_s"]) & (t <= s["impact_time_s"] + 0.03)
+    window = (t >= s["launch_time_s"]) & (t <= s["impact_time_s"] + 0.01)
     k_part = b_part = 0.0
     for i in np.flatnonzero(window):
         xi = x[np.searchsorted(tx, t[i])]

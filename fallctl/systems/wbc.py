@@ -55,8 +55,10 @@ class ControllerConfig:
     posture under the push (the paper assumes the pre-impact phase done; at the default
     25 / 10 the hips yielded 15 deg) and the rest posture still (at 25 / 10 the arms'
     yaw and roll and the body's lateral sway drifted at 1-2 cm/s).
-    ``w_posture_track`` / ``w_posture_rest``: posture weight in TRACK ("relatively low")
-    and in REST ("increased"); ``w_com``: CoM task weight; ``w_gain``: gain minimisation;
+    ``w_posture_track`` / ``w_posture_rest``: posture weight in TRACK ("relatively low",
+    here against the CoM task's 10) and in REST ("increased"). At 1 the robot on a
+    vertical wall rolled sideways at 1-3 cm/s under the re-anchored plans and never
+    stopped; 3 brought every wall fall of scenarios/ to rest; ``w_com``: CoM task weight; ``w_gain``: gain minimisation;
     ``fallback_stiffness_s`` [1/rad] and ``fallback_damping_s`` [s/rad]: the compliant
     gains K = tau_max * fallback_stiffness_s, B = tau_max * fallback_damping_s used when a
     QP fails with no earlier adaptive command to hold; ``v_stop`` [m/s]: the rest speed
@@ -66,7 +68,7 @@ class ControllerConfig:
     w_posture_pre: float = 1.0
     posture_kp_pre: float = 400.0
     posture_kd_pre: float = 40.0
-    w_posture_track: float = 1.0
+    w_posture_track: float = 3.0
     w_posture_rest: float = 10.0
     w_com: float = 10.0
     w_gain: float = 1.0
