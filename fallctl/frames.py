@@ -31,8 +31,9 @@ def plot_frames(
     title: str = "",
     model_path=None,
 ) -> Path:
-    """Draw the robot at ``times`` [s], side view (x-z), with the ground and the wall.
+    """Draw the robot at ``times`` [s] in the vertical plane facing the wall.
 
+    x-z for a wall ahead, y-z for a wall to the side, with the ground and the wall's trace.
     ``x`` holds logged states (rows [q; v] at times ``t``); the right side is drawn bold.
     """
     import matplotlib
@@ -40,6 +41,8 @@ def plot_frames(
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    wall = surfaces.get("wall")
+    h = 1 if (wall is not None and abs(wall.n[1]) > abs(wall.n[0])) else 0  # horizontal axis
     plant = load_robot_plant(model_path)
     context = plant.CreateDefaultContext()
     nq = plant.num_positions()
@@ -53,7 +56,7 @@ def plot_frames(
                 names = [n.format(s=side, c=side.lower()) for n in chain]
                 p = _points(plant, context, names)
                 ax.plot(
-                    p[:, 0],
+                    p[:, h],
                     p[:, 2],
                     "-o",
                     ms=2,
@@ -62,16 +65,15 @@ def plot_frames(
                     alpha=1.0 if side != "L" else 0.4,
                 )
         head = _points(plant, context, [ROBOT.sketch_chains["trunk"][-1]])[0]
-        ax.add_patch(plt.Circle((head[0] + 0.01, head[2] + 0.02), 0.075, fill=False, color="k"))
+        ax.add_patch(plt.Circle((head[h], head[2] + 0.02), 0.075, fill=False, color="k"))
         ax.axhline(0.0, color="0.4", lw=1)
-        wall = surfaces.get("wall")
         if wall is not None:
-            up = wall.E[:, 0]
-            a, b = wall.p0, wall.p0 + 2.0 * up
-            ax.plot([a[0], b[0]], [a[2], b[2]], color="saddlebrown", lw=3)
+            a, b = wall.p0, wall.p0 + 2.0 * wall.E[:, 0]
+            ax.plot([a[h], b[h]], [a[2], b[2]], color="saddlebrown", lw=3)
         ax.set_title(f"t = {t[k]:.2f} s", fontsize=9)
         ax.set_aspect("equal")
         ax.set_xlim(-0.3, 1.3)
+        ax.set_xlabel("xy"[h] + " [m]", fontsize=7)
         ax.set_ylim(-0.05, 1.6)
         ax.tick_params(labelsize=7)
     if title:

@@ -140,6 +140,8 @@ def run_fall(
 
     simulator.set_monitor(monitor)
     if fall.visualizer is not None:
+        # A side view of the fall (x forward, z up), framing the robot and the wall.
+        meshcat.SetCameraPose(camera_in_world=[0.5, -2.8, 1.2], target_in_world=[0.5, 0.0, 0.7])
         fall.visualizer.StartRecording(set_transforms_while_recording=False)
     bar = _Progress(duration, progress)
     error = None
