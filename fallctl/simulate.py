@@ -55,8 +55,11 @@ _MESHCAT: Meshcat | None = None
 
 
 def _meshcat() -> Meshcat:
-    """The process's Meshcat, emptied: a Meshcat keeps its server (a port of 7000-7099 and
-    its threads) until the process exits, so runs in one process share one."""
+    """The process's Meshcat, emptied.
+
+    A Meshcat keeps its server (a port of 7000-7099 and its threads) until the process
+    exits, so runs in one process share one.
+    """
     global _MESHCAT
     if _MESHCAT is None:
         _MESHCAT = Meshcat()

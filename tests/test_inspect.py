@@ -19,8 +19,21 @@ def test_inspect_dumps_every_stage(tmp_path, capsys):
     assert M.shape == (40, 40) and np.allclose(M, M.T)
     for limb in ("lh", "rh", "lf", "rf"):
         e = d["limbs"][limb]
-        for key in ("joints", "tau_min_Nm", "tau_max_Nm", "H_c", "J_c", "Lambda_c", "C_c",
-                    "d_c_N", "mu", "E_c", "G_c", "h_c_N", "vertices_N"):
+        for key in (
+            "joints",
+            "tau_min_Nm",
+            "tau_max_Nm",
+            "H_c",
+            "J_c",
+            "Lambda_c",
+            "C_c",
+            "d_c_N",
+            "mu",
+            "E_c",
+            "G_c",
+            "h_c_N",
+            "vertices_N",
+        ):
             assert key in e, (limb, key)
         G, h, V = np.array(e["G_c"]), np.array(e["h_c_N"]), np.array(e["vertices_N"])
         assert np.all(G @ V.T <= h[:, None] + 1e-6 * np.abs(h).max())

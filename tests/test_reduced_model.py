@@ -43,8 +43,10 @@ def run_reduced_model(wall_impact, mode, t_max=2.0):
 def test_reduced_model_stops_within_its_polytopes(wall_impact):
     t_stop, speeds, forces = run_reduced_model(wall_impact, "sequential")
     assert t_stop is not None, f"speed stalled at {speeds[-1]:.3f} m/s"
-    print(f"\nreduced model: from {speeds[0]:.2f} m/s to < 1 cm/s in {t_stop:.3f} s "
-          f"({len(speeds) - 1} re-plans)")
+    print(
+        f"\nreduced model: from {speeds[0]:.2f} m/s to < 1 cm/s in {t_stop:.3f} s "
+        f"({len(speeds) - 1} re-plans)"
+    )
     assert t_stop < 1.0
     # The speed decreases (the first plans brake hard, then it settles).
     assert speeds[len(speeds) // 2] < 0.5 * speeds[0]

@@ -58,7 +58,8 @@ class ControllerConfig:
     ``w_posture_track`` / ``w_posture_rest``: posture weight in TRACK ("relatively low",
     here against the CoM task's 10) and in REST ("increased"). At 1 the robot on a
     vertical wall rolled sideways at 1-3 cm/s under the re-anchored plans and never
-    stopped; 3 brought every wall fall of scenarios/ to rest; ``w_com``: CoM task weight; ``w_gain``: gain minimisation;
+    stopped; 3 brought every wall fall of scenarios/ to rest; ``w_com``: CoM task weight;
+    ``w_gain``: gain minimisation;
     ``fallback_stiffness_s`` [1/rad] and ``fallback_damping_s`` [s/rad]: the compliant
     gains K = tau_max * fallback_stiffness_s, B = tau_max * fallback_damping_s used when a
     QP fails with no earlier adaptive command to hold; ``v_stop`` [m/s]: the rest speed
