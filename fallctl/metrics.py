@@ -20,27 +20,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fallctl.outputs import LogDict, first_time, rest_time
-from fallctl.robot import LIMB_NAMES
-from fallctl.systems.monitors import STRIKE_GROUPS  # the column order of strike_forces
+from fallctl.outputs import LogDict, impact_time, rest_time
+from fallctl.robot import LIMB_NAMES, STRIKE_GROUPS
 
 # A strike of these groups means the fall was not caught by the limbs.
 FAILURE_GROUPS = ("trunk", "head")
 IMPULSE_WINDOW_S = 0.05
 STRIKE_THRESHOLD_N = 1.0
-
-
-def impact_time(logs: LogDict) -> float | None:
-    """Impact time t_i [s]: first hand contact with the wall, else with the floor.
-
-    The hands' wall-touch flags are used if any hand ever touches the wall, else their
-    touch flags with any surface; None if no hand touches anything.
-    """
-    t, wall = logs["wall_touch"]
-    _, touch = logs["limb_touch"]
-    hands = [LIMB_NAMES.index("lh"), LIMB_NAMES.index("rh")]
-    hand_contact = wall if wall[:, hands].any() else touch
-    return first_time(t, hand_contact[:, hands].max(axis=1) > 0.5)
 
 
 def _limb_force_vectors(f: np.ndarray) -> np.ndarray:

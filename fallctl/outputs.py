@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fallctl.robot import LIMB_NAMES, ROBOT
+from fallctl.robot import LIMB_NAMES, ROBOT, STRIKE_GROUPS
 
 LogDict = dict[str, tuple[np.ndarray, np.ndarray]]
 
@@ -39,6 +39,19 @@ def rest_time(
     return float(t[last + 1]) if last + 1 < t.size else None
 
 
+def impact_time(logs: LogDict) -> float | None:
+    """Impact time t_i [s]: first hand contact with the wall, else with the floor.
+
+    The hands' wall-touch flags are used if any hand ever touches the wall, else their
+    touch flags with any surface; None if no hand touches anything.
+    """
+    t, wall = logs["wall_touch"]
+    _, touch = logs["limb_touch"]
+    hands = [LIMB_NAMES.index("lh"), LIMB_NAMES.index("rh")]
+    hand_contact = wall if wall[:, hands].any() else touch
+    return first_time(t, hand_contact[:, hands].max(axis=1) > 0.5)
+
+
 def summarize(
     logs: LogDict,
     *,
@@ -58,9 +71,7 @@ def summarize(
     speed = np.linalg.norm(v_com, axis=1)
     hands = [LIMB_NAMES.index("lh"), LIMB_NAMES.index("rh")]
     feet = [LIMB_NAMES.index("lf"), LIMB_NAMES.index("rf")]
-    # The first hand contact with the wall, or with the floor when there is no wall.
-    hand_contact = wall if wall[:, hands].any() else touch
-    impact = first_time(t, hand_contact[:, hands].max(axis=1) > 0.5)
+    impact = impact_time(logs)
     rest = rest_time(t, speed, rest_speed, impact)
     norms = np.linalg.norm(forces.reshape(len(t), 4, 3), axis=2)
     ratio = np.abs(tau_cmd) / np.asarray(tau_max)
@@ -83,7 +94,7 @@ def summarize(
         "feet_on_ground_throughout": bool(t.size > 1 and (touch[1:, feet] > 0.5).all()),
         "peak_strike_force_N": {
             g: float(strikes[:, i].max()) if t.size else 0.0
-            for i, g in enumerate(("arm", "leg", "trunk", "head"))
+            for i, g in enumerate(STRIKE_GROUPS)
         },
     }
 

@@ -14,7 +14,6 @@ import json
 import math
 from pathlib import Path
 
-from fallctl.metrics import STRIKE_GROUPS
 from fallctl.report_plots import (
     max_of,
     ordered,
@@ -23,6 +22,7 @@ from fallctl.report_plots import (
     plot_torque_heatmap,
 )
 from fallctl.report_render import render_html, render_markdown
+from fallctl.robot import STRIKE_GROUPS
 
 LEADING = ("scenario", "controller", "run", "status", "error", "sim_time_s", "wall_time_s")
 

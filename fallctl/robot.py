@@ -29,6 +29,7 @@ from fallctl.errors import ModelError
 
 SIDES = ("R", "L")
 LIMB_NAMES = ("lh", "rh", "lf", "rf")
+STRIKE_GROUPS = ("arm", "leg", "trunk", "head")  # non-limb bodies, in logged order
 
 
 @dataclass(frozen=True)
