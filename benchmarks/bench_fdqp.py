@@ -12,21 +12,19 @@ set; interior points only add variables). "in solvers" is ForceDistribution.solv
 """
 
 import argparse
+import sys
 import time
+from pathlib import Path
 
 import cdd
 import numpy as np
 
-from fallctl.fdqp import FdqpConfig, ForceDistributionQP, max_absorbable_k
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from test_fdqp import frame, needle  # noqa: E402  (the tests' polytope fixtures)
+
+from fallctl.fdqp import FdqpConfig, ForceDistributionQP, max_absorbable_k  # noqa: E402
 
 M, SDOT0 = 39.0, np.array([1.0, 0.0, -0.3])
-
-
-def frame(normal):
-    n = np.asarray(normal, float) / np.linalg.norm(normal)
-    t1 = np.cross(n, [0.0, 1.0, 0.0])
-    t1 /= np.linalg.norm(t1)
-    return n, t1, np.cross(n, t1)
 
 
 def h_to_v(A, b):
@@ -38,18 +36,6 @@ def limb_halfspaces(normal, mu, fn_max, ft_max):
     n, t1, t2 = frame(normal)
     A = np.array([t1 - mu * n, -t1 - mu * n, t2 - mu * n, -t2 - mu * n, n, t1, -t1, t2, -t2])
     return A, np.array([0, 0, 0, 0, fn_max] + [ft_max] * 4, float)
-
-
-def needle(axis, length, width):
-    a, e1, e2 = frame(axis)
-    return np.array(
-        [
-            s * length * a + u * width / 2 * e1 + w * width / 2 * e2
-            for s in (0, 1)
-            for u in (-1, 1)
-            for w in (-1, 1)
-        ]
-    )
 
 
 def wall_case(extra_cuts=0, seed=0):
