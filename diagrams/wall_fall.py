@@ -19,7 +19,7 @@ from diagrams.controllers import CONTROLLERS, add_controller
 from fallctl.config import Scenario
 from fallctl.errors import ScenarioError
 from fallctl.robot import ROBOT
-from fallctl.scene import Scene, add_scene, initial_state, set_pose
+from fallctl.scene import Scene, add_scene, initial_state
 from fallctl.systems.monitors import ComMonitor, ContactMonitor
 from fallctl.systems.push import PushSystem
 from fallctl.systems.servo import JointServo
@@ -181,4 +181,4 @@ def MakeFallDiagram(
     return FallDiagram(diagram, scene, scenario, controller, loggers, x0, push, visualizer, extras)
 
 
-__all__ = ["MakeFallDiagram", "FallDiagram", "SIGNALS", "set_pose"]
+__all__ = ["SIGNALS", "FallDiagram", "MakeFallDiagram"]
