@@ -84,4 +84,4 @@ def plot_frames(
     return Path(path)
 
 
-__all__ = ["plot_frames", "ROBOT"]
+__all__ = ["plot_frames"]
