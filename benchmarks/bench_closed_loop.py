@@ -10,9 +10,10 @@ import argparse
 import logging
 import time
 
-from diagrams.controllers import CONTROLLERS
+from fallctl.diagrams.controllers import CONTROLLERS
+
+from fallctl.app.simulate import run_fall
 from fallctl.config import load_scenario
-from fallctl.simulate import run_fall
 
 
 def main():

@@ -22,7 +22,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from test_fdqp import frame, needle  # noqa: E402  (the tests' polytope fixtures)
 
-from fallctl.fdqp import FdqpConfig, ForceDistributionQP, max_absorbable_k  # noqa: E402
+from fallctl.maths.fdqp.distribution import FdqpConfig, ForceDistributionQP, max_absorbable_k  # noqa: E402
 
 M, SDOT0 = 39.0, np.array([1.0, 0.0, -0.3])
 

@@ -20,9 +20,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from test_lmpc import LIMBS, G, M, wall_fall_problems  # noqa: E402
 
-from fallctl.lmpc import LimbMpc, LmpcConfig  # noqa: E402
-from fallctl.lmpc_multi import LimbMpcSet  # noqa: E402
-from fallctl.recombine import recombine  # noqa: E402
+from fallctl.maths.lmpc.limb import LimbMpc, LmpcConfig  # noqa: E402
+from fallctl.maths.lmpc.multi import LimbMpcSet  # noqa: E402
+from fallctl.maths.lmpc.recombine import recombine  # noqa: E402
 
 
 def stats(name, samples, ref=None):

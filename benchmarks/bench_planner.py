@@ -15,10 +15,10 @@ import time
 import numpy as np
 from recorded import load
 
-from fallctl.model_info import load_robot_plant
-from fallctl.planner import ReducedModelPlanner, nearest_surfaces
-from fallctl.robot import LIMB_NAMES
-from fallctl.scene import make_robot_index
+from fallctl.maths.planner import ReducedModelPlanner, nearest_surfaces
+from fallctl.model.spec import LIMB_NAMES
+from fallctl.plant.model_info import load_robot_plant
+from fallctl.plant.scene import make_robot_index
 
 
 def main():

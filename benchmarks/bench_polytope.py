@@ -15,15 +15,20 @@ import time
 import numpy as np
 
 from fallctl.errors import EmptyPolytopeError
-from fallctl.force_map import limb_force_map
-from fallctl.polytope import friction_pyramid, friction_pyramid_edges, intersect, limb_polytope
-from fallctl.vertex_enumeration import enumerate_vertices, remove_redundant_rows
-from fallctl.zonotope import (
+from fallctl.maths.polytope.force_map import limb_force_map
+from fallctl.maths.polytope.limb import (
+    friction_pyramid,
+    friction_pyramid_edges,
+    intersect,
+    limb_polytope,
+)
+from fallctl.maths.polytope.vertices import enumerate_vertices, remove_redundant_rows
+from fallctl.maths.polytope.zonotope import (
     torque_zonotope,
     zonotope_edges,
     zonotope_hrep_closed_form,
 )
-from fallctl.zonotope_cdd import zonotope_hrep_cdd
+from fallctl.maths.polytope.zonotope_cdd import zonotope_hrep_cdd
 
 MU = 0.7
 WALL = np.radians(10.0)

@@ -15,7 +15,7 @@ import time
 import numpy as np
 from recorded import load
 
-from fallctl.wbqp import WholeBodyQP
+from fallctl.maths.wbqp.qp import WholeBodyQP
 
 
 def main():

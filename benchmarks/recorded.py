@@ -9,11 +9,11 @@ import copy
 import pickle
 from pathlib import Path
 
+from fallctl.diagrams.wall_fall import MakeFallDiagram
 from pydrake.systems.analysis import Simulator
 
-from diagrams.wall_fall import MakeFallDiagram
 from fallctl.config import load_scenario
-from fallctl.systems.planner import LmpcSystem
+from fallctl.systems.planner_stages import LmpcSystem
 
 CACHE = Path(__file__).resolve().parent / ".recorded_wall_fall.pkl"
 

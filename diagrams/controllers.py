@@ -10,11 +10,11 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+from fallctl.diagrams.planning import AddPlanner
 
-from diagrams.planner import AddPlanner
-from fallctl.systems.dynamics import DynamicsSystem, ImpactDetector
 from fallctl.systems.pd import PdController, stiff_pd_gains
-from fallctl.systems.planner import LmpcSystem
+from fallctl.systems.planner_stages import LmpcSystem
+from fallctl.systems.snapshot import DynamicsSystem, ImpactDetector
 from fallctl.systems.wbc import PHASES, WholeBodyController
 
 

@@ -11,15 +11,15 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from fallctl.diagrams.controllers import CONTROLLERS, add_controller
 from pydrake.geometry import Meshcat, MeshcatVisualizer, MeshcatVisualizerParams, Role
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
 
-from diagrams.controllers import CONTROLLERS, add_controller
 from fallctl.config import Scenario
 from fallctl.errors import ScenarioError
-from fallctl.robot import ROBOT
-from fallctl.scene import Scene, add_scene, initial_state
+from fallctl.model.hrp4_class import ROBOT
+from fallctl.plant.scene import Scene, add_scene, initial_state
 from fallctl.systems.monitors import ComMonitor, ContactMonitor
 from fallctl.systems.push import PushSystem
 from fallctl.systems.servo import JointServo

@@ -12,7 +12,7 @@ def default_scenario() -> Scenario:
 @pytest.fixture(scope="session")
 def pd_fall():
     """The paper's wall fall under the stiff PD baseline, 1.2 s (impact at ~0.4 s)."""
-    from fallctl.simulate import run_fall
+    from fallctl.app.simulate import run_fall
 
     return run_fall(load_scenario(), "pd", duration=1.2, replay=False, plots=False)
 
@@ -25,10 +25,10 @@ def pytest_configure(config):
 def wall_impact():
     """(robot index, dynamics snapshot, surfaces) at the instant the impact is predicted
     in the paper's wall fall (adaptive-mpc diagram, stopped at launch)."""
+    from fallctl.diagrams.wall_fall import MakeFallDiagram
     from pydrake.systems.analysis import Simulator
 
-    from diagrams.wall_fall import MakeFallDiagram
-    from fallctl.dynamics import PlantDynamics
+    from fallctl.plant.dynamics import PlantDynamics
 
     fall = MakeFallDiagram(load_scenario(), "adaptive-mpc")
     context = fall.create_context()

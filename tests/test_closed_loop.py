@@ -3,11 +3,12 @@
 import numpy as np
 import pytest
 
+from fallctl.app.simulate import run_fall
 from fallctl.config import load_scenario
-from fallctl.model_info import load_robot_plant
-from fallctl.robot import LIMB_NAMES, ROBOT
-from fallctl.scene import make_robot_index
-from fallctl.simulate import run_fall
+from fallctl.model.hrp4_class import ROBOT
+from fallctl.model.spec import LIMB_NAMES
+from fallctl.plant.model_info import load_robot_plant
+from fallctl.plant.scene import make_robot_index
 
 
 @pytest.fixture(scope="module")

@@ -9,9 +9,9 @@ from pathlib import Path
 
 import pytest
 
-from fallctl.cli import main
-from fallctl.parallel import run_jobs
-from fallctl.report import read_metrics_csv, write_metrics_csv
+from fallctl.app.cli import main
+from fallctl.app.parallel import run_jobs
+from fallctl.app.report import read_metrics_csv, write_metrics_csv
 
 SCENARIOS = ("wall_fall", "ground_fall")
 CONTROLLERS = ("pd", "adaptive-mpc")
@@ -165,9 +165,9 @@ def _crash_on_two(item):
 
 @pytest.mark.parametrize("per_pool", [64, 2])
 def test_a_dying_worker_fails_only_its_own_job(per_pool, monkeypatch):
-    import fallctl.parallel
+    import fallctl.app.parallel
 
-    monkeypatch.setattr(fallctl.parallel, "JOBS_PER_POOL", per_pool)
+    monkeypatch.setattr(fallctl.app.parallel, "JOBS_PER_POOL", per_pool)
     done = []
     results = run_jobs(
         [0, 1, 2, 3, 4], _crash_on_two, 2, lambda i, r: done.append(i), lambda i, e: repr(e)
@@ -187,8 +187,8 @@ def test_unknown_names_list_the_valid_ones(tmp_path):
 
 
 def test_every_scenario_file_loads_and_documents_itself():
+    from fallctl.app.scenario_files import available_scenarios
     from fallctl.config import Scenario, load_scenario
-    from fallctl.scenario_files import available_scenarios
 
     files = available_scenarios()
     assert len(files) >= 11

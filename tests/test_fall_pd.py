@@ -5,12 +5,12 @@ import json
 import numpy as np
 import pytest
 
-from fallctl.cli import main
+from fallctl.app.cli import main
+from fallctl.app.simulate import run_fall
 from fallctl.config import load_scenario
 from fallctl.errors import ScenarioError
-from fallctl.robot import LIMB_NAMES
-from fallctl.scene import wall_surface
-from fallctl.simulate import run_fall
+from fallctl.model.spec import LIMB_NAMES
+from fallctl.plant.scene import wall_surface
 
 HANDS = [LIMB_NAMES.index("lh"), LIMB_NAMES.index("rh")]
 FEET = [LIMB_NAMES.index("lf"), LIMB_NAMES.index("rf")]
@@ -59,8 +59,8 @@ def test_push_makes_the_robot_fall_onto_the_wall(pd_fall):
 
 
 def test_applied_torques_within_limits(pd_fall):
-    from fallctl.model_info import load_robot_plant
-    from fallctl.scene import make_robot_index
+    from fallctl.plant.model_info import load_robot_plant
+    from fallctl.plant.scene import make_robot_index
 
     tau_max = make_robot_index(load_robot_plant()).tau_max
     _, applied = pd_fall.logs["tau_applied"]

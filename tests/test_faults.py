@@ -4,10 +4,10 @@ and logged; the simulation goes on."""
 import dataclasses
 import logging
 
+from fallctl.app.simulate import run_fall
 from fallctl.config import load_scenario
-from fallctl.planner import ReducedModelPlanner
-from fallctl.simulate import run_fall
-from fallctl.wbqp import WholeBodyQP
+from fallctl.maths.planner import ReducedModelPlanner
+from fallctl.maths.wbqp.qp import WholeBodyQP
 
 
 def test_failed_qp_ticks_hold_the_last_command(monkeypatch, caplog):

@@ -12,7 +12,7 @@ from scipy.optimize import linprog
 from scipy.spatial import ConvexHull
 
 from fallctl.errors import ModelError, NonFiniteInputError, ScenarioError
-from fallctl.fdqp import (
+from fallctl.maths.fdqp.distribution import (
     FdqpConfig,
     ForceDistributionQP,
     GravitySupportInfeasibleError,

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from fallctl.errors import ModelError, NonFiniteInputError, SingularLimbError
-from fallctl.force_map import DEFAULT_MAX_CONDITION, LimbInputError, limb_force_map
+from fallctl.maths.polytope.force_map import DEFAULT_MAX_CONDITION, LimbInputError, limb_force_map
 
 
 def random_limb(rng, n):

@@ -4,7 +4,7 @@ import json
 
 import numpy as np
 
-from fallctl.cli import main
+from fallctl.app.cli import main
 
 
 def test_inspect_dumps_every_stage(tmp_path, capsys):

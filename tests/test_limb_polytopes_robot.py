@@ -8,16 +8,18 @@ from pydrake.multibody.tree import JacobianWrtVariable
 from scipy.optimize import linprog
 
 from fallctl.config import Scenario
-from fallctl.dynamics import PlantDynamics
 from fallctl.errors import SingularLimbError
-from fallctl.force_map import limb_force_map
-from fallctl.model_builder import build_urdf
-from fallctl.model_info import load_robot_plant
-from fallctl.planner import ReducedModelPlanner, nearest_surfaces
-from fallctl.polytope import limb_polytope
-from fallctl.robot import LIMB_NAMES, ROBOT
-from fallctl.scene import ground_surface, make_robot_index, set_pose, wall_surface
-from fallctl.zonotope import torque_zonotope
+from fallctl.maths.planner import ReducedModelPlanner, nearest_surfaces
+from fallctl.maths.polytope.force_map import limb_force_map
+from fallctl.maths.polytope.limb import limb_polytope
+from fallctl.maths.polytope.zonotope import torque_zonotope
+from fallctl.maths.surfaces import ground_surface
+from fallctl.model.hrp4_class import ROBOT
+from fallctl.model.spec import LIMB_NAMES
+from fallctl.model.urdf import build_urdf
+from fallctl.plant.dynamics import PlantDynamics
+from fallctl.plant.model_info import load_robot_plant
+from fallctl.plant.scene import make_robot_index, set_pose, wall_surface
 
 RNG = np.random.default_rng(7)
 

@@ -6,16 +6,16 @@ import scipy.linalg
 from pydrake.solvers import ClarabelSolver, MathematicalProgram, SolverOptions
 
 from fallctl.errors import ScenarioError
-from fallctl.lmpc import LimbMpc, LimbProblem, LmpcConfig
-from fallctl.lmpc_multi import LimbMpcSet, StackedLmpc
-from fallctl.lmpc_terms import (
+from fallctl.maths.lmpc.limb import LimbMpc, LimbProblem, LmpcConfig
+from fallctl.maths.lmpc.multi import LimbMpcSet, StackedLmpc
+from fallctl.maths.lmpc.preview import PreviewShapeError, PreviewSystem, get_preview_system
+from fallctl.maths.lmpc.terms import (
     BlockPattern,
     control_constraint,
     control_cost,
     target_cost,
     trajectory_cost,
 )
-from fallctl.preview import PreviewShapeError, PreviewSystem, get_preview_system
 
 M = 39.0  # [kg]
 G = np.array([0.0, 0.0, -9.81])

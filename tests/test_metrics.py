@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from fallctl.metrics import (
+from fallctl.app.metrics import (
     FallMetrics,
     com_travel,
     compute_metrics,
@@ -17,7 +17,7 @@ from fallctl.metrics import (
     saturation_times,
     torque_ratio_peaks,
 )
-from fallctl.robot import LIMB_NAMES
+from fallctl.model.spec import LIMB_NAMES
 
 DT = 0.001
 LH, RH, LF, RF = (LIMB_NAMES.index(c) for c in ("lh", "rh", "lf", "rf"))
@@ -192,15 +192,16 @@ def test_row_is_flat_and_complete():
 
 @pytest.fixture(scope="module")
 def robot_index():
-    from fallctl.model_info import load_robot_plant
-    from fallctl.scene import make_robot_index
+    from fallctl.plant.model_info import load_robot_plant
+    from fallctl.plant.scene import make_robot_index
 
     return make_robot_index(load_robot_plant())
 
 
 def test_robot_only_index_matches_the_scene(robot_index):
     """The comparison reads joint angles with the robot-only plant's q_index."""
-    from diagrams.wall_fall import MakeFallDiagram
+    from fallctl.diagrams.wall_fall import MakeFallDiagram
+
     from fallctl.config import load_scenario
 
     scene_robot = MakeFallDiagram(load_scenario(), "pd").scene.robot
@@ -240,8 +241,8 @@ def test_metrics_agree_with_summary_and_momentum_balance(pd_fall, robot_index):
 
 @pytest.mark.parametrize("controller", ["pd", "low-pd", "adaptive-qp", "adaptive-mpc"])
 def test_every_controller_yields_every_metric(controller, robot_index):
+    from fallctl.app.simulate import run_fall
     from fallctl.config import load_scenario
-    from fallctl.simulate import run_fall
 
     r = run_fall(load_scenario(), controller, duration=0.8, replay=False, plots=False)
     m = compute_metrics(

@@ -6,10 +6,10 @@ from scipy.optimize import linprog
 from scipy.spatial import ConvexHull
 
 from fallctl.errors import EmptyPolytopeError, ModelError, NonFiniteInputError, SingularLimbError
-from fallctl.force_map import LimbInputError
-from fallctl.polytope import friction_pyramid, intersect, limb_polytope
-from fallctl.vertex_enumeration import enumerate_vertices, remove_redundant_rows
-from fallctl.zonotope import (
+from fallctl.maths.polytope.force_map import LimbInputError
+from fallctl.maths.polytope.limb import friction_pyramid, intersect, limb_polytope
+from fallctl.maths.polytope.vertices import enumerate_vertices, remove_redundant_rows
+from fallctl.maths.polytope.zonotope import (
     PARALLEL_TOL,
     DegenerateZonotopeError,
     merge_parallel_generators,
@@ -17,7 +17,7 @@ from fallctl.zonotope import (
     zonotope_edges,
     zonotope_hrep_closed_form,
 )
-from fallctl.zonotope_cdd import zonotope_hrep_cdd
+from fallctl.maths.polytope.zonotope_cdd import zonotope_hrep_cdd
 
 MU = 0.7
 WALL = np.radians(10.0)

@@ -4,8 +4,9 @@ import numpy as np
 import pytest
 
 from fallctl.errors import ScenarioError
-from fallctl.preview import PreviewShapeError, get_preview_system
-from fallctl.recombine import GRAVITY, com_stopped, recombine, recombine_positions
+from fallctl.maths.lmpc.preview import PreviewShapeError, get_preview_system
+from fallctl.maths.lmpc.recombine import com_stopped, recombine, recombine_positions
+from fallctl.model.world import GRAVITY_W as GRAVITY
 
 M, T, N = 39.0, 0.015, 15
 

@@ -6,9 +6,9 @@ import dataclasses
 import numpy as np
 import pytest
 
-from fallctl.planner import ReducedModelPlanner, nearest_surfaces
-from fallctl.robot import LIMB_NAMES
-from fallctl.scene import GRAVITY
+from fallctl.maths.planner import ReducedModelPlanner, nearest_surfaces
+from fallctl.model.spec import LIMB_NAMES
+from fallctl.model.world import GRAVITY_W as GRAVITY
 
 
 def run_reduced_model(wall_impact, mode, t_max=2.0):

@@ -8,10 +8,10 @@ import pytest
 from pydrake.multibody.tree import BodyIndex, SpatialInertia
 
 from fallctl.errors import ModelError
-from fallctl.model_builder import DEFAULT_MODEL_PATH, build_urdf, neighbour_pairs
-from fallctl.model_info import com_height, load_robot_plant, model_info
-from fallctl.robot import ROBOT
-from fallctl.scene import make_robot_index
+from fallctl.model.hrp4_class import ROBOT
+from fallctl.model.urdf import DEFAULT_MODEL_PATH, build_urdf, neighbour_pairs
+from fallctl.plant.model_info import com_height, load_robot_plant, model_info
+from fallctl.plant.scene import make_robot_index
 
 # The spec's joint table (right side), typed again here so that the test is independent of
 # the table in fallctl/robot.py: lower, upper [deg], vmax [rad/s], torque [N m], rotor.

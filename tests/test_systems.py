@@ -6,12 +6,13 @@ from pydrake.systems.framework import DiagramBuilder
 
 from fallctl.config import Scenario
 from fallctl.errors import NonFiniteInputError
-from fallctl.model_info import load_robot_plant
-from fallctl.planner import ReducedModelPlanner
-from fallctl.robot import LIMB_NAMES
-from fallctl.scene import ground_surface, make_robot_index, wall_surface
-from fallctl.systems.dynamics import DynamicsSystem
-from fallctl.systems.planner import FdqpSystem, PolytopeSystem
+from fallctl.maths.planner import ReducedModelPlanner
+from fallctl.maths.surfaces import ground_surface
+from fallctl.model.spec import LIMB_NAMES
+from fallctl.plant.model_info import load_robot_plant
+from fallctl.plant.scene import make_robot_index, wall_surface
+from fallctl.systems.planner_stages import FdqpSystem, PolytopeSystem
+from fallctl.systems.snapshot import DynamicsSystem
 
 
 @pytest.fixture(scope="module")

@@ -5,10 +5,11 @@ import pytest
 from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 
-from fallctl.model_info import load_robot_plant
-from fallctl.robot import LIMB_NAMES, ROBOT
-from fallctl.scene import make_robot_index
-from fallctl.wbqp import ContactPoint, Tasks, WholeBodyQP, pyramid_generators
+from fallctl.maths.wbqp.qp import ContactPoint, Tasks, WholeBodyQP, pyramid_generators
+from fallctl.model.hrp4_class import ROBOT
+from fallctl.model.spec import LIMB_NAMES
+from fallctl.plant.model_info import load_robot_plant
+from fallctl.plant.scene import make_robot_index
 
 
 @pytest.fixture(scope="module")

@@ -7,7 +7,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.multibody.plant import ContactResults
 from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
 
-from fallctl.robot import LIMB_NAMES, STRIKE_GROUPS
+from fallctl.model.spec import LIMB_NAMES, STRIKE_GROUPS
 
 
 class ContactMonitor(LeafSystem):

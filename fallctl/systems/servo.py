@@ -15,7 +15,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
 
 from fallctl.errors import NonFiniteInputError
-from fallctl.scene import RobotIndex
+from fallctl.model.index import RobotIndex
 
 
 @dataclass

@@ -35,10 +35,10 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from fallctl.planner import nearest_surfaces
-from fallctl.robot import LIMB_NAMES
+from fallctl.maths.planner import nearest_surfaces
+from fallctl.maths.wbqp.qp import ContactPoint, Tasks, WbqpConfig, WholeBodyQP
+from fallctl.model.spec import HANDS, LIMB_NAMES
 from fallctl.systems.servo import ServoCommand
-from fallctl.wbqp import ContactPoint, Tasks, WbqpConfig, WholeBodyQP
 
 log = logging.getLogger("fallctl.wbc")
 
@@ -223,7 +223,7 @@ class WholeBodyController(LeafSystem):
         touch = self._touch.Eval(context)
         hand_contact = (
             old.phase in (TRACK, REST)
-            or max(touch[LIMB_NAMES.index(h)] for h in ("lh", "rh")) > 0.5
+            or max(touch[LIMB_NAMES.index(h)] for h in HANDS) > 0.5
         )
         if self._with_planner:
             has_plan, stopped = self._status.Eval(context)[:2]

@@ -1,0 +1,4 @@
+"""The application: CLI, simulate, inspect, compare, reports, plots and metrics.
+
+Nothing in fallctl imports this package.
+"""

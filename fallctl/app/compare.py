@@ -1,0 +1,265 @@
+"""Strategies side by side: every (scenario, controller) pair, run in parallel, with metrics.
+
+``run_comparison(scenarios, controllers, out_dir)`` runs each pair in its own worker process
+(``concurrent.futures.ProcessPoolExecutor``, "spawn" start: Drake and fork do not mix)
+and writes, under ``out_dir``::
+
+    <scenario>__<controller>/   what ``fallctl simulate`` writes (summary.json, log.npz,
+                                the plots, replay.html), metrics.json, run.log (the
+                                run's log messages) and, if it raised, error.txt
+    metrics.csv                 one row per run: status, error, every scalar metric
+    compare.json                the settings and the scenarios' descriptions
+    report.md, report.html      the table and the plots (see :mod:`fallctl.report`)
+
+A run that raises becomes a row with status "error" and its message; the others go on.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import sys
+import time
+import traceback
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+from fallctl.app.parallel import default_jobs, run_jobs
+from fallctl.app.scenario_files import resolve_controllers, resolve_scenarios
+from fallctl.errors import FallctlError
+
+DEFAULT_OUT = Path("out") / "compare"
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of a comparison.
+
+    ``scenario`` is the scenario's identifier (its file stem), ``path`` its YAML file,
+    ``duration_s`` [s] the simulated time (None: the scenario's), ``out_dir`` the run's
+    folder, ``replay`` whether to write replay.html.
+    """
+
+    scenario: str
+    path: str
+    controller: str
+    out_dir: str
+    duration_s: float | None = None
+    replay: bool = True
+
+    @property
+    def key(self) -> str:
+        """The run's folder name, ``<scenario>__<controller>``."""
+        return f"{self.scenario}__{self.controller}"
+
+
+@lru_cache(maxsize=1)
+def _robot_index():
+    from fallctl.plant.model_info import load_robot_plant
+    from fallctl.plant.scene import make_robot_index
+
+    return make_robot_index(load_robot_plant())
+
+
+def _base_row(spec: RunSpec) -> dict:
+    return {"scenario": spec.scenario, "controller": spec.controller, "run": spec.key}
+
+
+def error_row(spec: RunSpec, exc: BaseException) -> dict:
+    """The row of a run that raised ``exc``: status "error" and the first line of it."""
+    message = str(exc).splitlines()[0] if str(exc) else ""
+    return _base_row(spec) | {"status": "error", "error": f"{type(exc).__name__}: {message}"}
+
+
+@contextmanager
+def _log_to(path: Path) -> Iterator[None]:
+    """Send every log message of the block (Drake's and fallctl's) to ``path``, not stderr.
+
+    Every run logs the same notices (Meshcat's port, the half-space wall's deformable
+    contact warning) and the planner logs its fallbacks: in the run's folder they stay
+    readable and out of the progress lines.
+    """
+    root = logging.getLogger()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    handler = logging.FileHandler(path)
+    handler.setFormatter(logging.Formatter("%(levelname)s %(name)s: %(message)s"))
+    saved = root.handlers[:]
+    root.handlers = [handler]
+    try:
+        yield
+    finally:
+        root.handlers = saved
+        handler.close()
+
+
+def run_one(spec: RunSpec) -> dict:
+    """Run one pair and return its row (the worker of :func:`run_comparison`).
+
+    Simulates with :func:`fallctl.simulate.run_fall`, computes the metrics of
+    :mod:`fallctl.metrics` from the logs and writes them to ``metrics.json`` in the run's
+    folder, where its log messages go too (``run.log``). Never raises: an exception
+    becomes a row with status "error" (its traceback in ``error.txt``). A simulation
+    stopped early (NaN, solver error) gives status "incomplete", its metrics computed on
+    what was logged.
+    """
+    row = _base_row(spec)
+    wall0 = time.perf_counter()
+    try:
+        from fallctl.app.metrics import compute_metrics
+        from fallctl.app.simulate import run_fall
+        from fallctl.config import load_scenario
+
+        # A folder reused from an earlier comparison must not show that run's results.
+        for name in ("metrics.json", "error.txt", "replay.html"):
+            Path(spec.out_dir, name).unlink(missing_ok=True)
+
+        scenario = load_scenario(spec.path)
+        with _log_to(Path(spec.out_dir) / "run.log"):
+            result = run_fall(
+                scenario,
+                spec.controller,
+                duration=spec.duration_s,
+                out_dir=spec.out_dir,
+                replay=spec.replay,
+            )
+        robot = _robot_index()
+        metrics = compute_metrics(
+            result.logs,
+            tau_max=robot.tau_max,
+            q_index=robot.q_index,
+            joint_names=robot.joint_names,
+            rest_speed_mps=scenario.rest_speed_mps,
+        )
+        s = result.summary
+        error = s.get("error")
+        if s.get("nan_detected") and not error:
+            error = f"NaN in the simulation at t = {s['nan_time_s']:.4f} s"
+        row.update(
+            {
+                "status": "incomplete" if error else "ok",
+                "error": error or "",
+                "sim_time_s": s["sim_time_s"],
+                "wall_time_s": s["wall_time_s"],
+            }
+        )
+        row.update(metrics.as_row())
+        row["run_wall_s"] = time.perf_counter() - wall0
+        Path(spec.out_dir, "metrics.json").write_text(json.dumps(row, indent=2) + "\n")
+    except Exception as exc:  # noqa: BLE001 - any failure of one run becomes its row
+        row = error_row(spec, exc) | {"run_wall_s": time.perf_counter() - wall0}
+        try:
+            Path(spec.out_dir).mkdir(parents=True, exist_ok=True)
+            Path(spec.out_dir, "error.txt").write_text(traceback.format_exc())
+        except OSError:
+            pass  # the row still carries the message
+    return row
+
+
+def run_comparison(
+    scenarios: list[str] | None = None,
+    controllers: list[str] | None = None,
+    out_dir: str | Path = DEFAULT_OUT,
+    *,
+    duration_s: float | None = None,
+    jobs: int | None = None,
+    replay: bool = True,
+    progress: bool = True,
+    worker: Callable[[RunSpec], dict] = run_one,
+) -> list[dict]:
+    """Run every (scenario, controller) pair and write the CSV, the report and the runs.
+
+    Parameters
+    ----------
+    scenarios
+        Names (file stems in ``scenarios/``) or YAML paths; None: every file there.
+    controllers
+        Names of ``CONTROLLERS``; None: all of them.
+    out_dir
+        Output folder (default ``out/compare``).
+    duration_s
+        Simulated time of every run [s]; None: each scenario's ``duration_s``.
+    jobs
+        Worker processes (default: the number of cores).
+    replay
+        Write each run's replay.html.
+    progress
+        Print a line per finished run on stderr: ``[3/8] wall_fall x pd: 2.1 s``.
+    worker
+        The function that runs one :class:`RunSpec` (tests substitute it).
+
+    Returns
+    -------
+    list of dict
+        The rows of ``metrics.csv``, in scenario then controller order.
+    """
+    from fallctl.app.report import write_metrics_csv, write_report
+
+    jobs = default_jobs() if jobs is None else jobs
+    if jobs < 1:
+        raise FallctlError(f"--jobs = {jobs}: the number of worker processes must be >= 1")
+    named = resolve_scenarios(scenarios)
+    controllers = resolve_controllers(controllers)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    specs = [
+        RunSpec(name, str(path), c, str(out / f"{name}__{c}"), duration_s, replay)
+        for name, path in named
+        for c in controllers
+    ]
+    _write_settings(out, named, controllers, duration_s, jobs)
+    if progress:
+        print(
+            f"fallctl compare: {len(specs)} runs ({len(named)} scenarios x "
+            f"{len(controllers)} controllers) on {min(jobs, len(specs))} processes -> {out}/",
+            file=sys.stderr,
+        )
+    counter = iter(range(1, len(specs) + 1))
+
+    def report_progress(spec: RunSpec, row: dict) -> None:
+        if not progress:
+            return
+        line = f"[{next(counter)}/{len(specs)}] {spec.scenario} x {spec.controller}: "
+        line += f"{row.get('run_wall_s', float('nan')):.1f} s"
+        if row.get("status") != "ok":
+            line += f" ({row.get('status')}: {row.get('error')})"
+        print(line, file=sys.stderr, flush=True)
+
+    rows = run_jobs(specs, worker, jobs, report_progress, error_row)
+    write_metrics_csv(out / "metrics.csv", rows)
+    write_report(out, rows)
+    return rows
+
+
+def _write_settings(out: Path, named, controllers, duration_s, jobs) -> None:
+    from fallctl.config import load_scenario
+
+    scenarios = []
+    for name, path in named:
+        sc = load_scenario(path)
+        scenarios.append(
+            {
+                "name": name,
+                "path": str(path),
+                "description": " ".join(sc.description.split()),
+                "duration_s": sc.duration_s if duration_s is None else duration_s,
+            }
+        )
+    settings = {
+        "scenarios": scenarios,
+        "controllers": controllers,
+        "duration_s": duration_s,
+        "jobs": jobs,
+    }
+    (out / "compare.json").write_text(json.dumps(settings, indent=2) + "\n")
+
+
+__all__ = [
+    "DEFAULT_OUT",
+    "RunSpec",
+    "error_row",
+    "run_comparison",
+    "run_one",
+]

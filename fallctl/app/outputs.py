@@ -1,0 +1,296 @@
+"""What a run leaves behind: the summary figures, the log file and the plots.
+
+Everything here works on logged arrays (times and samples), not on a running diagram, so
+metrics can be recomputed from a ``log.npz`` or tested on synthetic logs.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from fallctl.model.hrp4_class import ROBOT
+from fallctl.model.spec import LIMB_NAMES, STRIKE_GROUPS
+
+LogDict = dict[str, tuple[np.ndarray, np.ndarray]]
+
+
+def first_time(t: np.ndarray, mask: np.ndarray) -> float | None:
+    """The first time [s] where ``mask`` holds, None if never."""
+    idx = np.flatnonzero(mask)
+    return float(t[idx[0]]) if idx.size else None
+
+
+def rest_time(
+    t: np.ndarray, speed: np.ndarray, threshold: float, after: float | None
+) -> float | None:
+    """When the robot comes to rest.
+
+    The first time t_r >= ``after`` [s] from which ``speed`` [m/s] stays below
+    ``threshold`` to the end of the log; None if it never does (or ``after`` is None).
+    """
+    if after is None or t.size == 0:
+        return None
+    above = np.flatnonzero((speed >= threshold) | (t < after))
+    if above.size == 0:
+        return float(t[0])
+    last = above[-1]
+    return float(t[last + 1]) if last + 1 < t.size else None
+
+
+def impact_time(logs: LogDict) -> float | None:
+    """Impact time t_i [s]: first hand contact with the wall, else with the floor.
+
+    The hands' wall-touch flags are used if any hand ever touches the wall, else their
+    touch flags with any surface; None if no hand touches anything.
+    """
+    t, wall = logs["wall_touch"]
+    _, touch = logs["limb_touch"]
+    hands = [LIMB_NAMES.index("lh"), LIMB_NAMES.index("rh")]
+    hand_contact = wall if wall[:, hands].any() else touch
+    return first_time(t, hand_contact[:, hands].max(axis=1) > 0.5)
+
+
+def summarize(
+    logs: LogDict,
+    *,
+    tau_max: np.ndarray,
+    joint_names,
+    rest_speed: float,
+    controller: str,
+    scenario: str,
+) -> dict:
+    """The run's summary figures (see ``summary.json`` in the README)."""
+    t, wall = logs["wall_touch"]
+    _, forces = logs["limb_forces"]
+    _, touch = logs["limb_touch"]
+    _, v_com = logs["com_velocity"]
+    _, strikes = logs["strike_forces"]
+    _, tau_cmd = logs["tau_commanded"]
+    speed = np.linalg.norm(v_com, axis=1)
+    hands = [LIMB_NAMES.index("lh"), LIMB_NAMES.index("rh")]
+    feet = [LIMB_NAMES.index("lf"), LIMB_NAMES.index("rf")]
+    impact = impact_time(logs)
+    rest = rest_time(t, speed, rest_speed, impact)
+    norms = np.linalg.norm(forces.reshape(len(t), 4, 3), axis=2)
+    ratio = np.abs(tau_cmd) / np.asarray(tau_max)
+    worst = np.unravel_index(np.argmax(ratio), ratio.shape) if ratio.size else (0, 0)
+    return {
+        "scenario": scenario,
+        "controller": controller,
+        "sim_time_s": float(t[-1]) if t.size else 0.0,
+        "impact_time_s": impact,
+        "time_to_rest_s": None if rest is None else rest - impact,
+        "rest_time_s": rest,
+        "peak_contact_force_N": {
+            limb: float(norms[:, i].max()) if t.size else 0.0 for i, limb in enumerate(LIMB_NAMES)
+        },
+        "peak_torque_ratio": float(ratio.max()) if ratio.size else 0.0,
+        "peak_torque_ratio_joint": joint_names[worst[1]] if ratio.size else None,
+        "final_com_speed_mps": float(speed[-1]) if t.size else None,
+        "both_hands_touched_wall": bool(t.size and (wall[:, hands].max(axis=0) > 0.5).all()),
+        # The first sample precedes the first plant step: no contact results yet.
+        "feet_on_ground_throughout": bool(t.size > 1 and (touch[1:, feet] > 0.5).all()),
+        "peak_strike_force_N": {
+            g: float(strikes[:, i].max()) if t.size else 0.0
+            for i, g in enumerate(STRIKE_GROUPS)
+        },
+    }
+
+
+def save_logs(path: Path, logs: LogDict, signals: dict, joint_names) -> None:
+    """Write ``log.npz``.
+
+    For each signal ``<name>`` its samples and ``<name>__t`` its
+    times, plus ``units`` and ``descriptions`` (JSON) and the joint names.
+    """
+    arrays = {}
+    for name, (t, x) in logs.items():
+        arrays[name] = x
+        arrays[f"{name}__t"] = t
+    arrays["units"] = np.array(json.dumps({k: v[0] for k, v in signals.items() if k in logs}))
+    arrays["descriptions"] = np.array(
+        json.dumps({k: v[1] for k, v in signals.items() if k in logs})
+    )
+    arrays["joint_names"] = np.array(list(joint_names))
+    np.savez_compressed(path, **arrays)
+
+
+def load_logs(path: Path) -> tuple[LogDict, dict]:
+    """Read a ``log.npz`` back: (logs, units)."""
+    data = np.load(path)
+    logs = {k: (data[f"{k}__t"], data[k]) for k in data.files if f"{k}__t" in data.files}
+    return logs, json.loads(str(data["units"]))
+
+
+def plot_run(
+    out_dir: Path,
+    logs: LogDict,
+    *,
+    tau_max,
+    joint_names,
+    limb_joints: dict,
+    impact_time: float | None,
+    title: str,
+) -> list[Path]:
+    """Write the three standard plots.
+
+    CoM linear momentum per axis, contact-force norms per
+    limb, joint torques relative to their limits. Returns the written paths.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    written = []
+
+    def mark(ax):
+        if impact_time is not None:
+            ax.axvline(impact_time, color="k", ls=":", lw=1)
+
+    t, p = logs["com_momentum"]
+    fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+    for i, ax in enumerate(axes):
+        ax.plot(t, p[:, i], color="C0")
+        ax.set_ylabel(f"p_{'xyz'[i]} [kg m/s]")
+        ax.grid(alpha=0.3)
+        mark(ax)
+    axes[0].set_title(f"CoM linear momentum - {title}")
+    axes[-1].set_xlabel("time [s]")
+    written.append(_save(fig, out_dir / "com_momentum.png"))
+
+    t, f = logs["limb_forces"]
+    norms = np.linalg.norm(f.reshape(len(t), 4, 3), axis=2)
+    fig, ax = plt.subplots(figsize=(8, 4))
+    for i, limb in enumerate(LIMB_NAMES):
+        ax.plot(t, norms[:, i], label=limb)
+    mark(ax)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("|F_c| [N]")
+    ax.set_title(f"Contact force per limb - {title}")
+    ax.legend()
+    ax.grid(alpha=0.3)
+    written.append(_save(fig, out_dir / "contact_forces.png"))
+
+    t, tau = logs["tau_commanded"]
+    ratio = tau / np.asarray(tau_max)
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True, sharey=True)
+    for ax, (limb, idx) in zip(axes.ravel(), limb_joints.items(), strict=True):
+        for j in idx:
+            ax.plot(t, ratio[:, j], lw=1, label=joint_names[j])
+        for y in (-1, 1):
+            ax.axhline(y, color="r", lw=0.8, ls="--")
+        mark(ax)
+        ax.set_title(limb)
+        ax.legend(fontsize=6, ncol=2)
+        ax.grid(alpha=0.3)
+    for ax in axes[:, 0]:
+        ax.set_ylabel("tau_cmd / tau_max")
+    for ax in axes[-1]:
+        ax.set_xlabel("time [s]")
+    fig.suptitle(f"Commanded joint torques relative to their limits - {title}")
+    written.append(_save(fig, out_dir / "torque_ratios.png"))
+    return written
+
+
+def _save(fig, path: Path) -> Path:
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+PAPER_JOINTS = ROBOT.figure_joints
+
+
+def plot_paper_figures(
+    out_dir: Path,
+    logs: LogDict,
+    *,
+    joint_names,
+    impact_time: float | None,
+    title: str,
+    joints=PAPER_JOINTS,
+) -> list[Path]:
+    """The paper's figures from a run's logs, right side only as in the paper.
+
+    Fig. 3a: the CoM linear momentum M sdot and the FDQP's momentum shares M sdot0_c;
+    Fig. 3b: the gravity support -M g and its shares -M g_c (the FDQP's gravity split);
+    Fig. 4 and 5: the adaptive QP's stiffness K and damping B of ``joints``. A figure is
+    skipped when its signals were not logged (no planner, no adaptive QP).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    written = []
+    names = list(joint_names)
+
+    def mark(ax):
+        if impact_time is not None:
+            ax.axvline(impact_time, color="k", ls=":", lw=1)
+
+    if "planner_shares" in logs:
+        t, shares = logs["planner_shares"]
+        tp, p = logs["com_momentum"]
+        fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+        for i, ax in enumerate(axes):
+            ax.plot(tp, p[:, i], "k", lw=1.5, label="M sdot (CoM)")
+            for limb, style in (("rh", "C1"), ("rf", "C0")):
+                k = LIMB_NAMES.index(limb)
+                ax.step(t, shares[:, 3 * k + i], where="post", color=style, label=f"M sdot0_{limb}")
+            ax.set_ylabel(f"{'xyz'[i]} [kg m/s]")
+            ax.grid(alpha=0.3)
+            mark(ax)
+        axes[0].legend(fontsize=8)
+        axes[0].set_title(f"Fig. 3a: linear momentum and its shares - {title}")
+        axes[-1].set_xlabel("time [s]")
+        written.append(_save(fig, out_dir / "fig3a_momentum_shares.png"))
+
+        fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+        for i, ax in enumerate(axes):
+            support = np.zeros(len(t))
+            for limb, style in (("rh", "C1"), ("rf", "C0")):
+                k = LIMB_NAMES.index(limb)
+                ax.step(
+                    t, -shares[:, 12 + 3 * k + i], where="post", color=style, label=f"-M g_{limb}"
+                )
+            for k in range(4):
+                support += -shares[:, 12 + 3 * k + i]
+            ax.step(t, support, where="post", color="k", lw=1.5, label="-M g (sum)")
+            ax.set_ylabel(f"{'xyz'[i]} [N]")
+            ax.grid(alpha=0.3)
+            mark(ax)
+        axes[0].legend(fontsize=8)
+        axes[0].set_title(f"Fig. 3b: gravity support and its shares - {title}")
+        axes[-1].set_xlabel("time [s]")
+        written.append(_save(fig, out_dir / "fig3b_gravity_shares.png"))
+
+    if "gains" in logs:
+        t, gains = logs["gains"]
+        n = len(names)
+        for fig_no, (offset, label, unit, fname) in enumerate(
+            (
+                (0, "stiffness K", "N m/rad", "fig4_stiffness.png"),
+                (n, "damping B", "N m s/rad", "fig5_damping.png"),
+            ),
+            start=4,
+        ):
+            fig, ax = plt.subplots(figsize=(8, 4))
+            for j in joints:
+                if j in names:
+                    ax.plot(t, gains[:, offset + names.index(j)], label=j)
+            mark(ax)
+            ax.set_xlabel("time [s]")
+            ax.set_ylabel(f"{label} [{unit}]")
+            ax.set_title(f"Fig. {fig_no}: {label} of the adaptive QP - {title}")
+            ax.legend(fontsize=8)
+            ax.grid(alpha=0.3)
+            written.append(_save(fig, out_dir / fname))
+    return written

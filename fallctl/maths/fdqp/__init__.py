@@ -1,0 +1,1 @@
+"""The force-distribution QP (eq. 14-30)."""

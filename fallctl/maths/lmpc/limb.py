@@ -1,0 +1,273 @@
+"""Per-limb linear MPC of a virtual CoM (eq. 32-36): settings, problem, result, solver.
+
+Copra's split: dynamics in :mod:`fallctl.preview`, cost and constraint terms in
+:mod:`fallctl.lmpc_terms`, settings in :mod:`fallctl.lmpc_config` (re-exported here), and
+here :class:`LimbMpc`, which keeps one ``MathematicalProgram`` per limb, updates it in
+place each solve and solves it with OSQP through Drake. The four-limb solvers are in
+:mod:`fallctl.lmpc_multi`.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.solvers import MathematicalProgram, OsqpSolver
+
+from fallctl.maths.lmpc.config import LmpcConfig, osqp_options
+from fallctl.maths.lmpc.preview import PreviewShapeError, get_preview_system
+from fallctl.maths.lmpc.terms import STATE_COSTS, BlockPattern, control_cost, pad_rows, row_count
+
+__all__ = ["LimbMpc", "LimbProblem", "LimbResult", "LmpcConfig", "osqp_options"]
+
+
+@dataclass(frozen=True)
+class LimbProblem:
+    """Inputs of one limb's MPC, from the measured state and the FDQP (eq. 29-30).
+
+    Attributes
+    ----------
+    limb : str
+        Limb name (``"lh"``, ``"rh"``, ``"lf"``, ``"rf"``).
+    s0 : numpy.ndarray
+        (3,) measured CoM position [m], start of every virtual CoM.
+    sdot0_c : numpy.ndarray
+        (3,) limb's velocity share [m/s] (sum over limbs = sdot0).
+    g_c : numpy.ndarray
+        (3,) limb's gravity share [m/s^2] (sum over limbs = g).
+    G_c : numpy.ndarray
+        (m, 3) normals of the torque-limited friction polytope (eq. 13) [1].
+    h_c : numpy.ndarray
+        (m,) offsets [N].
+    """
+
+    limb: str
+    s0: np.ndarray
+    sdot0_c: np.ndarray
+    g_c: np.ndarray
+    G_c: np.ndarray
+    h_c: np.ndarray
+
+
+@dataclass(frozen=True)
+class LimbResult:
+    """Plan of one limb. ``success=False`` means: keep the previous plan.
+
+    Attributes
+    ----------
+    limb : str
+        Limb name.
+    U : numpy.ndarray
+        (N, 3) contact forces u^0 .. u^{N-1} [N].
+    X : numpy.ndarray
+        (N, 6) predicted virtual-CoM states x^1 .. x^N [m, m/s] (eq. 32).
+    success : bool
+        Solver converged and ``max_violation <= violation_tol``.
+    status : str
+        Drake ``SolutionResult`` name, or ``"NotSolved"``.
+    reason : str
+        Empty on success, else what failed, naming the limb and the margin.
+    solve_time : float
+        Wall time of the update and solve [s] (of the whole QP when stacked).
+    iterations : int
+        OSQP iterations (-1 if not solved).
+    max_violation : float
+        ``max_k max(G_c u^k - h_c)`` [N], rows of G_c normalised to unit norm.
+    """
+
+    limb: str
+    U: np.ndarray
+    X: np.ndarray
+    success: bool
+    status: str
+    reason: str
+    solve_time: float
+    iterations: int
+    max_violation: float
+
+
+def check_problem(problem: LimbProblem) -> tuple[LimbProblem, str]:
+    """Check a problem: raise on wrong shapes, report non-finite inputs.
+
+    Returns the problem with float arrays and unit-norm polytope rows, and a reason
+    ('' if every input is finite).
+    """
+    arrays = {k: np.asarray(getattr(problem, k), dtype=float) for k in _FIELDS}
+    for name in ("s0", "sdot0_c", "g_c"):
+        if arrays[name].shape != (3,):
+            raise PreviewShapeError(
+                f"limb '{problem.limb}': {name} has shape {arrays[name].shape}, expected (3,)"
+            )
+    G, h = arrays["G_c"], arrays["h_c"]
+    if G.ndim != 2 or G.shape[1] != 3 or h.shape != (G.shape[0],) or G.shape[0] < 1:
+        raise PreviewShapeError(
+            f"limb '{problem.limb}': G_c {G.shape} and h_c {h.shape} must be (m, 3) and (m,)"
+        )
+    bad = [k for k, v in arrays.items() if not np.all(np.isfinite(v))]
+    reason = f"limb '{problem.limb}': non-finite {', '.join(bad)}" if bad else ""
+    # Unit-norm rows: margins then read in N and OSQP needs no equilibration.
+    norms = np.linalg.norm(G, axis=1)
+    norms[~(norms > 1e-12)] = 1.0
+    arrays["G_c"], arrays["h_c"] = G / norms[:, None], h / norms
+    return LimbProblem(problem.limb, **arrays), reason
+
+
+_FIELDS = ("s0", "sdot0_c", "g_c", "G_c", "h_c")
+
+
+class LimbMpc:
+    r"""One limb's MPC, built once on a ``MathematicalProgram`` and updated in place.
+
+    Solves (eq. 32-36, with the polytope eq. 13 at every step)
+
+    .. math::
+        \min_U \; U^T Q U + 2 l^T U \quad \text{s.t.} \quad
+        \mathrm{blockdiag}(G_c) U \le \mathrm{tile}(h_c),
+
+    Q, l the sum of :func:`trajectory_cost` or :func:`target_cost` (x_t = [s^0; 0], per
+    ``config.state_cost``), :func:`control_cost` (u_ref = -M g_c) and
+    ``regularisation I``. Q depends only on (T, N, M, weights) and is fixed;
+    ``l = L [x^0; g_c]`` is linear (attribute ``L``, (3N, 9)). The objective is scaled to
+    a unit mean Hessian diagonal (same minimiser; OSQP's tolerances then read in N). Each
+    solve starts from the previous plan shifted by one step (re-plan every T). Failures
+    are reported in the result, never raised.
+
+    Parameters
+    ----------
+    M : float
+        Total robot mass [kg].
+    config : LmpcConfig
+        Weights, horizon and solver settings.
+    limb : str
+        Name used in messages and variable names.
+    """
+
+    def __init__(self, M: float, config: LmpcConfig | None = None, limb: str = "limb"):
+        self.config = cfg = config or LmpcConfig()
+        self.limb, self.M = limb, float(M)
+        self.ps = get_preview_system(cfg.T, cfg.N, self.M)
+        self._state_cost = STATE_COSTS[cfg.state_cost]
+        self._w_x = np.r_[np.full(3, cfg.w_p), np.full(3, cfg.w_v)]
+        Q_x, _ = self._state_cost(self.ps, np.zeros(6), np.zeros(3), np.zeros(6), self._w_x)
+        self.Q = Q_x + (cfg.w_u + cfg.regularisation) * np.eye(3 * cfg.N)
+        self.cost_scale = 1.0 / np.mean(np.diag(self.Q))
+        # l is linear in (x0, g_c) with no offset: tabulate it once on the unit vectors.
+        self.L = np.column_stack(
+            [
+                self.linear_term(LimbProblem(limb, e[:3], e[3:6], e[6:], None, None))
+                for e in np.eye(9)
+            ]
+        )
+        self._solver, self._options = OsqpSolver(), osqp_options(cfg)
+        self._U_prev: np.ndarray | None = None
+        self._prog = MathematicalProgram()
+        self._U = self._prog.NewContinuousVariables(3 * cfg.N, f"U_{limb}")
+        self._cost = self._prog.AddQuadraticCost(
+            2.0 * self.cost_scale * self.Q, np.zeros(3 * cfg.N), self._U, is_convex=True
+        )
+        self._patterns: dict[int, BlockPattern] = {}
+        A0 = self._pattern(row_count(1, cfg.row_capacity)).A
+        ub0 = np.ones(A0.shape[0])
+        self._con = self._prog.AddLinearConstraint(A0, -np.inf * ub0, ub0, self._U)
+
+    @property
+    def program(self) -> MathematicalProgram:
+        """The limb's ``MathematicalProgram`` (for inspection; updated by :meth:`solve`)."""
+        return self._prog
+
+    def _pattern(self, m: int) -> BlockPattern:
+        if m not in self._patterns:
+            self._patterns[m] = BlockPattern(self.config.N, (m,))
+        return self._patterns[m]
+
+    def linear_term(self, problem: LimbProblem) -> np.ndarray:
+        """Return l (3N,) [1/N] of ``U^T Q U + 2 l^T U`` from the cost functions (eq. 36)."""
+        x0 = np.r_[problem.s0, problem.sdot0_c]
+        x_t = np.r_[problem.s0, np.zeros(3)]
+        _, l_x = self._state_cost(self.ps, x0, problem.g_c, x_t, self._w_x)
+        _, l_u = control_cost(self.config.N, self.config.w_u, -self.M * problem.g_c)
+        return l_x + l_u
+
+    def reset(self) -> None:
+        """Forget the previous plan (the next solve starts cold)."""
+        self._U_prev = None
+
+    def update(self, problem: LimbProblem) -> None:
+        """Write the cost and constraint coefficients of a checked ``problem`` in place."""
+        cap = row_count(len(problem.h_c), self.config.row_capacity)
+        G, h = pad_rows(problem.G_c, problem.h_c, cap)
+        ub = np.tile(h, self.config.N)
+        A = self._pattern(G.shape[0]).fill([G])
+        self._con.evaluator().UpdateCoefficients(A, np.full_like(ub, -np.inf), ub)
+        lin = self.L @ np.r_[problem.s0, problem.sdot0_c, problem.g_c]
+        scale = 2.0 * self.cost_scale
+        self._cost.evaluator().UpdateCoefficients(scale * self.Q, scale * lin, 0.0, True)
+
+    def initial_guess(self) -> np.ndarray | None:
+        """Previous plan shifted by one step, its last force repeated (None if cold)."""
+        if self._U_prev is None:
+            return None
+        return np.r_[self._U_prev[3:], self._U_prev[-3:]]
+
+    def solve(self, problem: LimbProblem, warm_start: bool = True) -> LimbResult:
+        """Update the program with ``problem``, solve it with OSQP and check the plan.
+
+        Parameters
+        ----------
+        problem : LimbProblem
+            Shares, state and polytope of this limb.
+        warm_start : bool
+            Start OSQP from the shifted previous plan.
+
+        Returns
+        -------
+        LimbResult
+            Plan; ``success=False`` with ``reason`` on any failure (never raises, except
+            :class:`~fallctl.preview.PreviewShapeError` on wrong shapes).
+        """
+        start = time.perf_counter()
+        problem, reason = check_problem(problem)
+        if reason:
+            self.reset()
+            return failed_result(problem.limb, self.config.N, "NotSolved", reason, start)
+        self.update(problem)
+        guess = self.initial_guess() if warm_start else None
+        result = self._solver.Solve(self._prog, guess, self._options)
+        U = result.get_x_val()  # U is the program's only variable
+        out = finish_result(self.config, self.ps, problem, U, result, start)
+        self._U_prev = U if out.success else None
+        return out
+
+
+def failed_result(limb: str, N: int, status: str, reason: str, start: float) -> LimbResult:
+    """A ``success=False`` result with a NaN plan; ``start`` is a perf_counter time [s]."""
+    return LimbResult(
+        limb, np.full((N, 3), np.nan), np.full((N, 6), np.nan), False, status, reason,
+        time.perf_counter() - start, -1, np.nan,
+    )  # fmt: skip
+
+
+def finish_result(
+    config: LmpcConfig, ps, problem: LimbProblem, U, result, start: float
+) -> LimbResult:
+    """Check a solver answer U (3N,) against ``problem`` and pack it in a result."""
+    N, status = config.N, result.get_solution_result().name
+    U = np.asarray(U, dtype=float).reshape(N, 3)
+    if not np.all(np.isfinite(U)):
+        return failed_result(problem.limb, N, status, f"limb '{problem.limb}': NaN plan", start)
+    violation = float(np.max(U @ problem.G_c.T - problem.h_c))
+    reason = ""
+    if not result.is_success():
+        reason = f"limb '{problem.limb}': OSQP returned {status}"
+    elif violation > config.violation_tol:
+        reason = (
+            f"limb '{problem.limb}': polytope violated by {violation:.3g} N "
+            f"(> violation_tol {config.violation_tol:.3g} N)"
+        )
+    X = ps.predict(np.r_[problem.s0, problem.sdot0_c], U, problem.g_c)
+    iterations = int(getattr(result.get_solver_details(), "iter", -1))
+    return LimbResult(
+        problem.limb, U, X, not reason, status, reason, time.perf_counter() - start,
+        iterations, violation,
+    )  # fmt: skip

@@ -1,0 +1,178 @@
+"""Recombination of the limb plans into one CoM trajectory (eq. 37) and its sampling.
+
+The limb MPCs return forces u_c^k [N], constant over each step of length T. Eq. 37 gives
+the CoM acceleration ``sddot = (1/M) sum_c F_c + g``, integrated exactly (zero-order hold,
+so s is quadratic on each step) from the measured (s0, sdot0). A
+:class:`CoMTrajectory` samples it at any time, e.g. the 5 ms control period.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from fallctl.errors import ScenarioError
+from fallctl.maths.lmpc.preview import PreviewShapeError
+from fallctl.model.world import GRAVITY_W
+
+__all__ = ["CoMTrajectory", "com_stopped", "recombine", "recombine_positions"]
+
+"""Default gravity vector g [m/s^2] (world z up)."""
+
+
+@dataclass(frozen=True)
+class CoMTrajectory:
+    """CoM trajectory on the MPC grid ``t_k = t0 + k T``, k = 0..N (eq. 37).
+
+    Attributes
+    ----------
+    t0 : float
+        Start time [s] (time of the measured state).
+    T : float
+        Step [s].
+    s : numpy.ndarray
+        (N+1, 3) positions s(t_k) [m].
+    sdot : numpy.ndarray
+        (N+1, 3) velocities [m/s].
+    sddot : numpy.ndarray
+        (N, 3) accelerations on [t_k, t_{k+1}) [m/s^2].
+    """
+
+    t0: float
+    T: float
+    s: np.ndarray
+    sdot: np.ndarray
+    sddot: np.ndarray
+
+    @property
+    def times(self) -> np.ndarray:
+        """Grid times t_k [s], (N+1,)."""
+        return self.t0 + self.T * np.arange(self.s.shape[0])
+
+    @property
+    def t_end(self) -> float:
+        """End of the horizon t_N [s]."""
+        return self.t0 + self.T * self.sddot.shape[0]
+
+    def sample(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        r"""Return (s, sdot, sddot) at time(s) t [s], exact for the piecewise-constant sddot.
+
+        On step k, with :math:`\tau = t - t_k`,
+        :math:`s = s_k + \dot s_k \tau + \tfrac12 \ddot s_k \tau^2`,
+        :math:`\dot s = \dot s_k + \ddot s_k \tau`, :math:`\ddot s = \ddot s_k`.
+        Before t0 the trajectory is clamped to t0 (rounding of the caller's clock). After
+        the horizon it **holds the final position with zero velocity and acceleration**:
+        the set-point the paper switches to once the CoM stops, and a safe target if the
+        planner failed for N steps in a row (it re-plans every T, so this is rare).
+
+        Parameters
+        ----------
+        t : float or array_like
+            Time(s) [s].
+
+        Returns
+        -------
+        tuple of numpy.ndarray
+            s [m], sdot [m/s], sddot [m/s^2]; each (3,) for scalar t, else (len(t), 3).
+        """
+        t_arr = np.atleast_1d(np.asarray(t, dtype=float))
+        n = self.sddot.shape[0]
+        rel = np.maximum(t_arr - self.t0, 0.0)
+        # 1e-9 steps of slack: t0 + k T must land on step k, not k - 1, despite rounding.
+        k = np.minimum(np.floor(rel / self.T + 1e-9).astype(int), n - 1)
+        tau = (rel - k * self.T)[:, None]
+        a = self.sddot[k]  # fancy indexing: a copy, safe to overwrite below
+        s = self.s[k] + self.sdot[k] * tau + 0.5 * a * tau**2
+        sdot = self.sdot[k] + a * tau
+        beyond = t_arr > self.t_end
+        s[beyond], sdot[beyond], a[beyond] = self.s[-1], 0.0, 0.0
+        if np.ndim(t) == 0:
+            return s[0], sdot[0], a[0]
+        return s, sdot, a
+
+
+def recombine(
+    s0,
+    sdot0,
+    forces: Sequence[np.ndarray],
+    M: float,
+    T: float,
+    t0: float = 0.0,
+    g=GRAVITY_W,
+) -> CoMTrajectory:
+    r"""Sum the limb forces into the CoM acceleration and integrate it (eq. 37).
+
+    .. math::
+        \ddot s^k = \frac1M \sum_c u_c^k + g, \quad
+        s^{k+1} = s^k + T \dot s^k + \tfrac{T^2}{2} \ddot s^k, \quad
+        \dot s^{k+1} = \dot s^k + T \ddot s^k,
+
+    from the measured ``(s^0, sdot^0)``. Since ``sum_c g_c = g`` and
+    ``sum_c sdot0_c = sdot0``, this equals ``s^0 + sum_c (s_c - s^0)`` over the virtual
+    CoMs (eq. 14-15; :func:`recombine_positions`).
+
+    Parameters
+    ----------
+    s0 : array_like
+        (3,) measured CoM position [m].
+    sdot0 : array_like
+        (3,) measured CoM velocity [m/s].
+    forces : sequence of numpy.ndarray
+        One (N, 3) plan U_c [N] per contacting limb.
+    M : float
+        Total mass [kg].
+    T : float
+        MPC step [s].
+    t0 : float
+        Time of the measured state [s].
+    g : array_like
+        (3,) gravity [m/s^2].
+
+    Returns
+    -------
+    CoMTrajectory
+        The trajectory on the MPC grid.
+    """
+    if not (M > 0.0 and T > 0.0):
+        raise ScenarioError(f"recombine: mass M = {M!r} kg and step T = {T!r} s must be > 0")
+    if len(forces) == 0:
+        raise PreviewShapeError("recombine: no limb force plan given")
+    F = np.sum([np.asarray(U, dtype=float) for U in forces], axis=0)
+    if F.ndim != 2 or F.shape[1] != 3:
+        raise PreviewShapeError(f"recombine: force plans must be (N, 3), got {F.shape}")
+    a = F / M + np.asarray(g, dtype=float)
+    sdot = np.vstack([sdot0, sdot0 + T * np.cumsum(a, axis=0)])
+    ds = T * sdot[:-1] + 0.5 * T**2 * a
+    s = np.vstack([s0, s0 + np.cumsum(ds, axis=0)])
+    return CoMTrajectory(float(t0), float(T), s, sdot, a)
+
+
+def recombine_positions(s0, virtual_positions: Sequence[np.ndarray]) -> np.ndarray:
+    """Return the CoM positions ``s^0 + sum_c (s_c - s^0)`` from the virtual CoMs [m].
+
+    Every virtual CoM starts at s^0, so the CoM is not ``sum_c s_c`` (PAPER_NOTES).
+
+    Parameters
+    ----------
+    s0 : array_like
+        (3,) common start [m].
+    virtual_positions : sequence of numpy.ndarray
+        One (K, 3) position track s_c per limb [m].
+    """
+    s0 = np.asarray(s0, dtype=float)
+    return s0 + np.sum([np.asarray(p, dtype=float) - s0 for p in virtual_positions], axis=0)
+
+
+def com_stopped(sdot, v_stop: float = 0.01) -> bool:
+    """Stopping criterion of sec. VI: ``|sdot| < v_stop``.
+
+    Parameters
+    ----------
+    sdot : array_like
+        (3,) CoM velocity [m/s].
+    v_stop : float
+        Threshold [m/s] (paper: 0.01).
+    """
+    return bool(np.linalg.norm(np.asarray(sdot, dtype=float)) < v_stop)

@@ -1,0 +1,211 @@
+"""One planning step of the paper's reduced model: polytopes -> FDQP -> LMPCs -> CoM plan.
+
+:class:`ReducedModelPlanner` chains the stages at one whole-body state
+(:class:`fallctl.dynamics.DynamicsSnapshot`): per contacting limb the force map (eq. 7-9)
+and the torque-limited friction polytope (eq. 10-13); the force-distribution QP over them
+(eq. 14-30); one linear MPC per limb (eq. 31-36); the recombined CoM trajectory (eq. 37).
+It never raises on a bad limb or a failed solve: a limb whose polytope cannot be built
+leaves the step (its reason is kept), and a failed FDQP or LMPC makes the step fail with
+its reason, so that the caller (the LMPC LeafSystem) holds its last good plan.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from fallctl.errors import FallctlError
+from fallctl.maths.fdqp.distribution import FdqpConfig, ForceDistribution, ForceDistributionQP
+from fallctl.maths.lmpc.limb import LimbProblem, LimbResult, LmpcConfig
+from fallctl.maths.lmpc.multi import LimbMpcSet
+from fallctl.maths.lmpc.recombine import CoMTrajectory, recombine
+from fallctl.maths.polytope.force_map import DEFAULT_MAX_CONDITION, LimbForceMap, limb_force_map
+from fallctl.maths.polytope.limb import LimbPolytope, limb_polytope
+from fallctl.maths.snapshot import DynamicsSnapshot
+from fallctl.maths.surfaces import Surface
+from fallctl.model.index import RobotIndex
+from fallctl.model.spec import LIMB_NAMES
+from fallctl.model.world import GRAVITY_W as GRAVITY
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    """Settings of the planning chain.
+
+    ``polytope_method``: "closed_form" (default) or "cdd" (the paper's path);
+    ``max_condition``: largest accepted cond(J_c) [-]; ``lmpc_mode``: "sequential",
+    "threads" or "stacked"; ``v_stop`` [m/s]: the stopping criterion (paper: 1 cm/s).
+    """
+
+    polytope_method: str = "closed_form"
+    max_condition: float = DEFAULT_MAX_CONDITION
+    fdqp: FdqpConfig = field(default_factory=FdqpConfig)
+    lmpc: LmpcConfig = field(default_factory=LmpcConfig)
+    lmpc_mode: str = "sequential"
+    v_stop: float = 0.01
+
+
+@dataclass
+class PlanStep:
+    """Everything one planning step computed (for the diagram, its logs and ``inspect``)."""
+
+    t: float
+    s0: np.ndarray
+    sdot0: np.ndarray
+    limbs: tuple[str, ...]
+    force_maps: dict[str, LimbForceMap] = field(default_factory=dict)
+    polytopes: dict[str, LimbPolytope] = field(default_factory=dict)
+    limb_errors: dict[str, str] = field(default_factory=dict)
+    distribution: ForceDistribution | None = None
+    limb_results: dict[str, LimbResult] = field(default_factory=dict)
+    trajectory: CoMTrajectory | None = None
+    success: bool = False
+    reason: str = ""
+    timings: dict[str, float] = field(default_factory=dict)
+
+
+class ReducedModelPlanner:
+    """The planning chain for a robot; keeps its programs between steps (warm starts)."""
+
+    def __init__(self, robot: RobotIndex, config: PlannerConfig | None = None, limbs=LIMB_NAMES):
+        self.robot = robot
+        self.config = config or PlannerConfig()
+        self.mass = robot.mass
+        self.fdqp = ForceDistributionQP(self.config.fdqp)
+        self.lmpcs = LimbMpcSet(self.mass, limbs, self.config.lmpc, mode=self.config.lmpc_mode)
+
+    def limb_polytope(
+        self, snapshot: DynamicsSnapshot, limb: str, surface: Surface, mu: float
+    ) -> tuple[LimbForceMap, LimbPolytope]:
+        """Force map (eq. 9) and polytope (eq. 13) of one limb; raises FallctlError."""
+        H_c, J_c, Jdot_v_c, c_c = snapshot.limb_terms(self.robot, limb)
+        fmap = limb_force_map(
+            limb, H_c, J_c, Jdot_v_c, c_c, max_condition=self.config.max_condition
+        )
+        tau_max = self.robot.tau_max[self.robot.limb_joints[limb]]
+        poly = limb_polytope(
+            limb,
+            fmap.C_c,
+            fmap.d_c,
+            -tau_max,
+            tau_max,
+            mu,
+            surface.E,
+            method=self.config.polytope_method,
+        )
+        return fmap, poly
+
+    def polytopes(
+        self, snapshot, limbs, surfaces: dict[str, Surface], mu: float, step: PlanStep
+    ) -> None:
+        """Fill ``step`` with the limbs' force maps and polytopes; errors per limb."""
+        t0 = time.perf_counter()
+        for limb in limbs:
+            try:
+                fmap, poly = self.limb_polytope(snapshot, limb, surfaces[limb], mu)
+            except FallctlError as exc:
+                step.limb_errors[limb] = str(exc)
+                continue
+            step.force_maps[limb], step.polytopes[limb] = fmap, poly
+        step.timings["polytopes"] = time.perf_counter() - t0
+
+    def distribute(self, snapshot: DynamicsSnapshot, step: PlanStep) -> None:
+        """Run the FDQP (eq. 22-30) over the polytopes in ``step``.
+
+        Sets ``step.distribution``, or ``step.reason`` when it fails.
+        """
+        if not step.polytopes:
+            errors = "; ".join(f"{c}: {e}" for c, e in step.limb_errors.items())
+            step.reason = "no contacting limb has a polytope" + (f": {errors}" if errors else "")
+            return
+        t0 = time.perf_counter()
+        try:
+            step.distribution = self.fdqp.solve(
+                {c: p.vertices for c, p in step.polytopes.items()},
+                self.mass,
+                snapshot.com_velocity,
+                GRAVITY,
+            )
+        except FallctlError as exc:
+            step.reason = f"FDQP: {exc}"
+        step.timings["fdqp"] = time.perf_counter() - t0
+
+    def brake(self, snapshot: DynamicsSnapshot, step: PlanStep, *, warm_start: bool = True) -> None:
+        """Solve the limb MPCs (eq. 31-36) and recombine them (eq. 37).
+
+        Uses the distribution in ``step``; sets ``step.trajectory`` and ``step.success``,
+        or ``step.reason``.
+        """
+        dist = step.distribution
+        if dist is None:
+            return
+        problems = [
+            LimbProblem(
+                c,
+                snapshot.com,
+                np.asarray(dist.sdot0_c[c]),
+                np.asarray(dist.g_c[c]),
+                step.polytopes[c].G_c,
+                step.polytopes[c].h_c,
+            )
+            for c in dist.limbs
+        ]
+        t0 = time.perf_counter()
+        results = self.lmpcs.solve(problems, warm_start=warm_start)
+        step.timings["lmpc"] = time.perf_counter() - t0
+        step.limb_results = {r.limb: r for r in results}
+        failed = [r for r in results if not r.success]
+        if failed:
+            step.reason = "LMPC: " + "; ".join(r.reason or f"{r.limb}: {r.status}" for r in failed)
+            return
+        t0 = time.perf_counter()
+        step.trajectory = recombine(
+            snapshot.com,
+            snapshot.com_velocity,
+            [r.U for r in results],
+            self.mass,
+            self.config.lmpc.T,
+            t0=snapshot.t,
+            g=GRAVITY,
+        )
+        step.timings["recombine"] = time.perf_counter() - t0
+        step.success = True
+
+    def new_step(self, snapshot: DynamicsSnapshot, limbs) -> PlanStep:
+        """An empty step at the snapshot's state."""
+        return PlanStep(snapshot.t, snapshot.com.copy(), snapshot.com_velocity.copy(), tuple(limbs))
+
+    def plan(
+        self,
+        snapshot: DynamicsSnapshot,
+        limbs,
+        surfaces: dict[str, Surface],
+        mu: float,
+        *,
+        warm_start: bool = True,
+    ) -> PlanStep:
+        """One whole step from the measured CoM state (s0, sdot0) of ``snapshot``.
+
+        Polytopes, FDQP, LMPCs and recombination, in turn.
+        """
+        step = self.new_step(snapshot, limbs)
+        self.polytopes(snapshot, limbs, surfaces, mu, step)
+        self.distribute(snapshot, step)
+        self.brake(snapshot, step, warm_start=warm_start)
+        return step
+
+
+def nearest_surfaces(
+    snapshot: DynamicsSnapshot, surfaces: dict[str, Surface], limbs=LIMB_NAMES
+) -> dict[str, Surface]:
+    """For each limb, the environment surface nearest its contact point.
+
+    The wall for the hands of a wall fall, the ground for the feet and for hands falling
+    on the floor.
+    """
+    return {
+        c: min(surfaces.values(), key=lambda s: abs(float(s.signed_distance(snapshot.p_ee[c]))))
+        for c in limbs
+    }

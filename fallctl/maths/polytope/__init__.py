@@ -1,0 +1,1 @@
+"""Torque-limited friction polytopes (eq. 5-13): force map, zonotope, pyramid, vertices."""

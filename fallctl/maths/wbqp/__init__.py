@@ -1,0 +1,1 @@
+"""The gain-adaptive whole-body QP (eq. 1)."""

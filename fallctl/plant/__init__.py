@@ -1,0 +1,1 @@
+"""MultibodyPlant and SceneGraph adapters: the scene, the dynamics snapshot, model facts."""
