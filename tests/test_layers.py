@@ -89,9 +89,7 @@ def test_the_check_catches_an_upward_import(tmp_path, monkeypatch):
     # A maths module importing the plant and the app is reported, twice.
     fake = tmp_path / "fallctl" / "maths" / "bad.py"
     fake.parent.mkdir(parents=True)
-    fake.write_text(
-        "from fallctl.plant.scene import add_scene\nimport pydrake.systems.framework\n"
-    )
+    fake.write_text("from fallctl.plant.scene import add_scene\nimport pydrake.systems.framework\n")
     (tmp_path / "diagrams").mkdir()
     monkeypatch.setattr(sys.modules[__name__], "ROOT", tmp_path)
     found = violations()

@@ -94,8 +94,7 @@ def summarize(
         # The first sample precedes the first plant step: no contact results yet.
         "feet_on_ground_throughout": bool(t.size > 1 and (touch[1:, feet] > 0.5).all()),
         "peak_strike_force_N": {
-            g: float(strikes[:, i].max()) if t.size else 0.0
-            for i, g in enumerate(STRIKE_GROUPS)
+            g: float(strikes[:, i].max()) if t.size else 0.0 for i, g in enumerate(STRIKE_GROUPS)
         },
     }
 

@@ -222,8 +222,7 @@ class WholeBodyController(LeafSystem):
             return PRE
         touch = self._touch.Eval(context)
         hand_contact = (
-            old.phase in (TRACK, REST)
-            or max(touch[LIMB_NAMES.index(h)] for h in HANDS) > 0.5
+            old.phase in (TRACK, REST) or max(touch[LIMB_NAMES.index(h)] for h in HANDS) > 0.5
         )
         if self._with_planner:
             has_plan, stopped = self._status.Eval(context)[:2]
