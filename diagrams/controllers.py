@@ -12,10 +12,11 @@ import dataclasses
 import numpy as np
 from fallctl.diagrams.planning import AddPlanner
 
+from fallctl.maths.controller import PHASES
 from fallctl.systems.pd import PdController, stiff_pd_gains
 from fallctl.systems.planner_stages import LmpcSystem
 from fallctl.systems.snapshot import DynamicsSystem, ImpactDetector
-from fallctl.systems.wbc import PHASES, WholeBodyController
+from fallctl.systems.wbc import WholeBodyController
 
 
 def _joint_mass_diagonal(scene, plant_context):

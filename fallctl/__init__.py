@@ -10,7 +10,7 @@ import importlib
 __version__ = "0.1.0"
 
 _API = {
-    "ControllerConfig": "fallctl.systems.wbc",
+    "ControllerConfig": "fallctl.maths.controller",
     "DynamicsSnapshot": "fallctl.maths.snapshot",
     "FallctlError": "fallctl.errors",
     "FdqpConfig": "fallctl.maths.fdqp.distribution",
