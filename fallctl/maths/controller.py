@@ -1,15 +1,39 @@
-"""The whole-body controller's phases and their settings (section VI).
+"""The whole-body controller's rules, as pure functions (paper section VI and eq. 1).
 
-PRE (before the impact is launched), IMPACT (launched, no plan yet), TRACK (a plan
-arrived, or the CoM damped without a planner), REST (the stopping criterion fired); what
-each phase does is described in :mod:`fallctl.systems.wbc`.
+Phases:
+
+- PRE (before the impact is launched): the standard QP holding the pre-impact posture;
+- IMPACT (launched, no plan yet): the adaptive QP with every task removed but the
+  minimisation of the stiffness and damping;
+- TRACK (a plan arrived): the adaptive QP tracking the planner's CoM trajectory, with a
+  low-weight posture task toward the posture at impact. The plan is tracked from the
+  first hand contact on: the planner is launched on the *predicted* contact and its first
+  plan can arrive before the hands touch, when only the feet could brake (tracking it
+  then made the QP stiffen the legs to the gain bounds);
+- REST (the planner's stopping criterion fired): back to the standard QP, the posture
+  weight increased and the CoM task a set-point at the CoM position of the stop. The
+  posture reference is the posture of the stop, not the one at impact: with the hands
+  held on the wall, pulling toward the impact posture kept a lateral sway going.
+
+Without a planner (``adaptive-qp``, ref. [8]) TRACK damps the CoM velocity instead of
+following a plan (an instantaneous task with no foresight: sddot_ref = 0, sdot_ref = 0,
+no position target), and REST starts when the CoM speed falls below ``v_stop``.
+
+Three rules, each a function of plain values, so that they are tested without a
+Simulator: :func:`next_phase` (the phase transitions), :func:`phase_tasks` (what the
+whole-body QP of eq. 1 is asked in each phase) and :func:`servo_choice` (what the joint
+servos get after a solve, or after a failed one). :class:`fallctl.systems.wbc.
+WholeBodyController` reads its ports, calls them and stores the result.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from fallctl.maths.wbqp.qp import WbqpConfig
+import numpy as np
+
+from fallctl.maths.lmpc.recombine import com_stopped
+from fallctl.maths.wbqp.qp import Tasks, WbqpConfig, WbqpResult
 
 PRE, IMPACT, TRACK, REST = 0, 1, 2, 3
 PHASES = ("pre", "impact", "track", "rest")
@@ -46,3 +70,272 @@ class ControllerConfig:
     fallback_damping_s: float = 0.2
     v_stop: float = 0.01
     wbqp: WbqpConfig = field(default_factory=WbqpConfig)
+
+
+@dataclass(frozen=True)
+class PlannerStatus:
+    """What the controller reads of the planner: a plan exists; its stop fired."""
+
+    has_plan: bool
+    stopped: bool
+
+
+def next_phase(
+    phase: int,
+    *,
+    launched: bool,
+    hand_touch: bool,
+    com_velocity,
+    planner: PlannerStatus | None,
+    v_stop: float,
+) -> int:
+    """The phase of this tick from the previous one (section VI, module docstring).
+
+    Parameters
+    ----------
+    phase : int
+        The previous tick's phase (PRE, IMPACT, TRACK or REST).
+    launched : bool
+        The impact detector has launched (it latches).
+    hand_touch : bool
+        A hand touches now. Hand contact is latched by the phase: once in TRACK or REST
+        the robot has had it, even if a hand bounces off.
+    com_velocity : array_like, shape (3,)
+        Measured CoM velocity sdot [m/s], world frame; used only without a planner.
+    planner : PlannerStatus or None
+        The planner's status, None for the planner-free controller (adaptive-qp).
+    v_stop : float
+        Rest speed [m/s] of the planner-free controller (paper: 1 cm/s).
+
+    Returns
+    -------
+    int
+        PRE before the launch. With a planner: REST once its stop fired, TRACK once a plan
+        exists *and* a hand has touched (a plan arriving before the first hand contact
+        keeps IMPACT), IMPACT otherwise. Without: REST, latched, once |sdot| < v_stop in
+        TRACK; TRACK from the first hand contact; IMPACT before.
+    """
+    if not launched:
+        return PRE
+    had_hand_contact = phase in (TRACK, REST) or hand_touch
+    if planner is not None:
+        if planner.stopped:
+            return REST
+        return TRACK if (planner.has_plan and had_hand_contact) else IMPACT
+    if phase == REST or (phase == TRACK and com_stopped(com_velocity, v_stop)):
+        return REST
+    return TRACK if had_hand_contact else IMPACT
+
+
+@dataclass(frozen=True)
+class RestAnchor:
+    """Where and when REST started: time [s], CoM s [m] (world), joint posture [rad]."""
+
+    t: float
+    s: np.ndarray
+    q: np.ndarray
+
+
+def rest_anchor(phase: int, anchor: RestAnchor | None, t: float, s, q_joints) -> RestAnchor | None:
+    """The rest anchor, latched at the first tick in REST (None before).
+
+    ``t`` [s], ``s`` [m] the CoM (world frame) and ``q_joints`` [rad] of this tick are
+    copied when REST starts; later ticks keep the first anchor.
+    """
+    if phase != REST or anchor is not None:
+        return anchor
+    return RestAnchor(t, np.array(s, float), np.array(q_joints, float))
+
+
+@dataclass(frozen=True)
+class PhaseTasks:
+    """The whole-body QP's tasks for a phase and its mode (adaptive: K, B variables)."""
+
+    tasks: Tasks
+    adaptive: bool
+
+
+def phase_tasks(
+    phase: int,
+    config: ControllerConfig,
+    *,
+    q_init,
+    q_impact,
+    com_now,
+    com_ref=None,
+    rest: RestAnchor | None = None,
+) -> PhaseTasks:
+    """The task table of eq. 1 per phase (section VI).
+
+    Parameters
+    ----------
+    phase : int
+        This tick's phase.
+    config : ControllerConfig
+        Weights and posture gains.
+    q_init : array_like
+        Pre-impact posture [rad] over the joints (PRE's reference).
+    q_impact : array_like
+        Posture at the impact's launch [rad] (TRACK's low-weight reference).
+    com_now : array_like, shape (3,)
+        Current CoM s [m], world frame: the damping task's position without a planner.
+    com_ref : tuple of three arrays or None
+        The planner's (s_ref [m], sdot_ref [m/s], sddot_ref [m/s^2]) at this tick, world
+        frame; None without a planner. In REST it is the planner's set-point at its stop.
+    rest : RestAnchor or None
+        The anchor of REST (its posture is REST's reference; its CoM the set-point
+        without a planner). Required in REST: :func:`rest_anchor` latches it on the
+        first REST tick, before the tasks are made.
+
+    Returns
+    -------
+    PhaseTasks
+        PRE: standard QP, posture q_init at ``posture_kp_pre`` / ``posture_kd_pre``.
+        IMPACT: adaptive QP with only the gain minimisation ``w_gain`` (the acceleration
+        regulariser too is removed: w_qddot = 0; the contacts stay).
+        TRACK: adaptive QP, CoM task on the plan (or sdot_ref = sddot_ref = 0 at the
+        current s without a planner), posture q_impact at ``w_posture_track``, ``w_gain``.
+        REST: standard QP, CoM set-point, posture of the rest anchor at
+        ``w_posture_rest`` with the PRE posture gains.
+    """
+    if phase == PRE:
+        return PhaseTasks(
+            Tasks(
+                q_ref=q_init,
+                w_posture=config.w_posture_pre,
+                posture_kp=config.posture_kp_pre,
+                posture_kd=config.posture_kd_pre,
+            ),
+            adaptive=False,
+        )
+    if phase == IMPACT:
+        # "All tasks are removed but the minimisation of the stiffness and damping"
+        # (section VI): the acceleration regulariser too, the contacts stay.
+        return PhaseTasks(Tasks(w_gain=config.w_gain, w_qddot=0.0), adaptive=True)
+    if phase == TRACK:
+        return _track_tasks(config, q_impact, com_now, com_ref)
+    return _rest_tasks(config, rest, com_ref)
+
+
+def _track_tasks(config: ControllerConfig, q_impact, com_now, com_ref) -> PhaseTasks:
+    zero3 = np.zeros(3)
+    com_task = tuple(com_ref) if com_ref is not None else (com_now, zero3, zero3)
+    return PhaseTasks(
+        Tasks(
+            com=com_task,
+            q_ref=q_impact,
+            w_com=config.w_com,
+            w_posture=config.w_posture_track,
+            w_gain=config.w_gain,
+        ),
+        adaptive=True,
+    )
+
+
+def _rest_tasks(config: ControllerConfig, rest: RestAnchor, com_ref) -> PhaseTasks:
+    zero3 = np.zeros(3)
+    target = com_ref[0] if com_ref is not None else rest.s
+    return PhaseTasks(
+        Tasks(
+            com=(target, zero3, zero3),
+            q_ref=rest.q,
+            w_com=config.w_com,
+            w_posture=config.w_posture_rest,
+            posture_kp=config.posture_kp_pre,
+            posture_kd=config.posture_kd_pre,
+        ),
+        adaptive=False,
+    )
+
+
+def fallback_gains(tau_max, compliant, config: ControllerConfig):
+    """The compliant fallback gains (K [N m/rad], B [N m s/rad]) over the joints.
+
+    K = tau_max * ``fallback_stiffness_s``, B = tau_max * ``fallback_damping_s`` on the
+    compliant joints (``compliant``: boolean mask), zero elsewhere.
+    """
+    tau_max = np.asarray(tau_max, float)
+    K = np.where(compliant, tau_max * config.fallback_stiffness_s, 0.0)
+    B = np.where(compliant, tau_max * config.fallback_damping_s, 0.0)
+    return K, B
+
+
+HELD, SOLVED, FALLBACK = "held", "solved", "fallback"
+
+
+@dataclass(frozen=True)
+class ServoChoice:
+    """What the joint servos get after a tick's solve.
+
+    ``kind``: SOLVED (a new command from the QP), FALLBACK (the compliant fallback
+    gains) or HELD (the previous command is kept: every other field is None).
+    ``q_ref`` [rad], ``K`` [N m/rad], ``B`` [N m s/rad], ``tau_ff`` [N m]: the command
+    (v_ref is 0); ``gains_K``, ``gains_B``, ``tau``: what the controller reports as its
+    gains and QP torques (``tau`` None: unchanged).
+    """
+
+    kind: str
+    q_ref: np.ndarray | None = None
+    K: np.ndarray | None = None
+    B: np.ndarray | None = None
+    tau_ff: np.ndarray | None = None
+    gains_K: np.ndarray | None = None
+    gains_B: np.ndarray | None = None
+    tau: np.ndarray | None = None
+
+
+def servo_choice(
+    result: WbqpResult,
+    plan: PhaseTasks,
+    previous_phase: int,
+    *,
+    q_impact,
+    compliant,
+    standard_gains,
+    tau_max,
+    config: ControllerConfig,
+) -> ServoChoice:
+    """The servo command after a solve of eq. 1, or the fallback when it failed.
+
+    Parameters
+    ----------
+    result : WbqpResult
+        This tick's solve.
+    plan : PhaseTasks
+        The tasks and mode it was solved with.
+    previous_phase : int
+        The phase of the previous tick: IMPACT or TRACK means an adaptive command was
+        sent before and is the one to hold.
+    q_impact : array_like
+        Posture at the launch [rad], the reference of the adaptive PD law.
+    compliant : array_like of bool
+        The joints whose gains are QP variables (S, the limbs' joints).
+    standard_gains : tuple of two arrays
+        The fixed stiff servo gains (K [N m/rad], B [N m s/rad]) of the standard mode.
+    tau_max : array_like
+        Torque limits [N m] over the joints.
+    config : ControllerConfig
+        Fallback gains.
+
+    Returns
+    -------
+    ServoChoice
+        Solved, adaptive: q_ref = q_impact with the QP's K and B, the QP torque as
+        feed-forward on the non-compliant joints only (the compliant ones get theirs
+        from the PD law). Solved, standard: the phase's posture with the fixed stiff
+        gains and the QP torque as feed-forward (a position-controlled robot: torque
+        alone, held 5 ms between ticks, let the arms and a lateral sway drift at
+        1-4 cm/s). Failed, adaptive, with no adaptive command before: the compliant
+        fallback gains around q_impact. Failed otherwise: hold the last command.
+    """
+    n = len(tau_max)
+    if result.success:
+        if plan.adaptive:
+            command = (q_impact, result.K, result.B, np.where(compliant, 0.0, result.tau))
+        else:
+            command = (plan.tasks.q_ref, *standard_gains, result.tau)
+        return ServoChoice(SOLVED, *command, result.K, result.B, result.tau)
+    if plan.adaptive and previous_phase not in (IMPACT, TRACK):
+        K, B = fallback_gains(tau_max, compliant, config)
+        return ServoChoice(FALLBACK, q_impact, K, B, np.zeros(n), K, B)
+    return ServoChoice(HELD)

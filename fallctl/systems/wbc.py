@@ -1,29 +1,14 @@
 """The whole-body controller: the gain-adaptive QP of eq. 1 with the paper's task sequence.
 
-Phases (section VI):
-
-- PRE (before the impact is launched): the standard QP holding the pre-impact posture;
-- IMPACT (launched, no plan yet): the adaptive QP with every task removed but the
-  minimisation of the stiffness and damping;
-- TRACK (a plan arrived): the adaptive QP tracking the planner's CoM trajectory, with a
-  low-weight posture task toward the posture at impact. The plan is tracked from the
-  first hand contact on: the planner is launched on the *predicted* contact and its first
-  plan can arrive before the hands touch, when only the feet could brake (tracking it
-  then made the QP stiffen the legs to the gain bounds);
-- REST (the planner's stopping criterion fired): back to the standard QP, the posture
-  weight increased and the CoM task a set-point at the CoM position of the stop. The
-  posture reference is the posture of the stop, not the one at impact: with the hands
-  held on the wall, pulling toward the impact posture kept a lateral sway going.
+The phases, their tasks and the servo-command rules are pure functions of
+:mod:`fallctl.maths.controller` (section VI, described there). This LeafSystem reads its
+ports, calls them, solves the whole-body QP, stores the result and logs failures.
 
 In the standard QP the robot is position controlled, as a real HRP-4 is: its servos hold
 the phase's posture reference with fixed stiff gains (``standard_gains``, the stiff PD
 baseline's) and the QP's torques are their feed-forward. Torque control alone, held for
 5 ms between ticks, let the arms' yaw and roll and a lateral sway drift and grow at rest
 (1-4 cm/s), whatever the posture gains of the QP.
-
-Without a planner (``adaptive-qp``, ref. [8]) TRACK damps the CoM velocity instead of
-following a plan (an instantaneous task with no foresight: sddot_ref = 0, sdot_ref = 0,
-no position target), and REST starts when the CoM speed falls below ``v_stop``.
 """
 
 from __future__ import annotations
@@ -35,9 +20,21 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from fallctl.maths.controller import IMPACT, PHASES, PRE, REST, TRACK, ControllerConfig
+from fallctl.maths.controller import (
+    FALLBACK,
+    HELD,
+    PHASES,
+    PRE,
+    ControllerConfig,
+    PlannerStatus,
+    RestAnchor,
+    next_phase,
+    phase_tasks,
+    rest_anchor,
+    servo_choice,
+)
 from fallctl.maths.planner import nearest_surfaces
-from fallctl.maths.wbqp.qp import ContactPoint, Tasks, WholeBodyQP
+from fallctl.maths.wbqp.qp import ContactPoint, WholeBodyQP
 from fallctl.model.spec import HANDS, LIMB_NAMES
 from fallctl.systems.servo import ServoCommand
 
@@ -56,10 +53,13 @@ class ControllerState:
     n_solves: int = 0
     n_failures: int = 0
     last_stats: tuple = (0.0, 1.0, 0.0)
-    s_rest: np.ndarray | None = None
-    q_rest: np.ndarray | None = None
-    t_rest: float | None = None
+    rest: RestAnchor | None = None
     failures: list = field(default_factory=list)
+
+    @property
+    def t_rest(self) -> float | None:
+        """Time [s] REST started (None before)."""
+        return None if self.rest is None else self.rest.t
 
 
 class WholeBodyController(LeafSystem):
@@ -182,125 +182,94 @@ class WholeBodyController(LeafSystem):
                 points.append(ContactPoint(c, J, snap.Jdot_v_ee[c], E, self._mu, J @ v))
         return points
 
-    def _phase(self, old: ControllerState, context, snap) -> int:
-        if self._launched.Eval(context)[0] < 0.5:
-            return PRE
-        touch = self._touch.Eval(context)
-        hand_contact = (
-            old.phase in (TRACK, REST) or max(touch[LIMB_NAMES.index(h)] for h in HANDS) > 0.5
-        )
-        if self._with_planner:
-            has_plan, stopped = self._status.Eval(context)[:2]
-            if stopped > 0.5:
-                return REST
-            return TRACK if (has_plan > 0.5 and hand_contact) else IMPACT
-        if old.phase == REST or (
-            old.phase == TRACK and np.linalg.norm(snap.com_velocity) < self.config.v_stop
-        ):
-            return REST
-        return TRACK if hand_contact else IMPACT
+    def _planner_inputs(self, context):
+        """(PlannerStatus, (s_ref, sdot_ref, sddot_ref)) from the planner's ports, or Nones."""
+        if not self._with_planner:
+            return None, None
+        has_plan, stopped = self._status.Eval(context)[:2]
+        ref = self._com_ref.Eval(context)
+        return PlannerStatus(has_plan > 0.5, stopped > 0.5), (ref[:3], ref[3:6], ref[6:])
 
     def _update(self, context, state):
-        cfg = self.config
+        cfg, robot = self.config, self._robot
         old = self.state(context)
         snap = self._snap.Eval(context)
         t = context.get_time()
-        robot = self._robot
         q, v = robot.joint_positions(snap.q), robot.joint_velocities(snap.v)
-        phase = self._phase(old, context, snap)
+        touch = self._touch.Eval(context)
+        planner, com_ref = self._planner_inputs(context)
+        phase = next_phase(
+            old.phase,
+            launched=self._launched.Eval(context)[0] > 0.5,
+            hand_touch=max(touch[LIMB_NAMES.index(h)] for h in HANDS) > 0.5,
+            com_velocity=snap.com_velocity,
+            planner=planner,
+            v_stop=cfg.v_stop,
+        )
+        rest = rest_anchor(phase, old.rest, t, snap.com, q)
         q_impact = self._q_ref.Eval(context)
-        com = (snap.com, snap.com_velocity, snap.J_com, snap.Jdot_v_com)
-        s_rest, t_rest, q_rest = old.s_rest, old.t_rest, old.q_rest
-        if phase == REST and s_rest is None:
-            s_rest, t_rest, q_rest = snap.com.copy(), t, q.copy()
-        zero3 = np.zeros(3)
-        if phase == PRE:
-            tasks = Tasks(
-                q_ref=self._q_init,
-                w_posture=cfg.w_posture_pre,
-                posture_kp=cfg.posture_kp_pre,
-                posture_kd=cfg.posture_kd_pre,
-            )
-            adaptive = False
-        elif phase == IMPACT:
-            # "All tasks are removed but the minimisation of the stiffness and damping"
-            # (section VI): the acceleration regulariser too, the contacts stay.
-            tasks, adaptive = Tasks(w_gain=cfg.w_gain, w_qddot=0.0), True
-        elif phase == TRACK:
-            if self._with_planner:
-                ref = self._com_ref.Eval(context)
-                com_task = (ref[:3], ref[3:6], ref[6:])
-                tasks = Tasks(
-                    com=com_task,
-                    q_ref=q_impact,
-                    w_com=cfg.w_com,
-                    w_posture=cfg.w_posture_track,
-                    w_gain=cfg.w_gain,
-                )
-            else:
-                tasks = Tasks(
-                    com=(snap.com, zero3, zero3),
-                    q_ref=q_impact,
-                    w_com=cfg.w_com,
-                    w_posture=cfg.w_posture_track,
-                    w_gain=cfg.w_gain,
-                )
-            adaptive = True
-        else:
-            target = self._com_ref.Eval(context)[:3] if self._with_planner else s_rest
-            tasks = Tasks(
-                com=(target, zero3, zero3),
-                q_ref=q_rest,
-                w_com=cfg.w_com,
-                w_posture=cfg.w_posture_rest,
-                posture_kp=cfg.posture_kp_pre,
-                posture_kd=cfg.posture_kd_pre,
-            )
-            adaptive = False
-        points = self.contact_points(snap, context)
-        result = self.qp.solve(
-            snap.H, snap.c, q, v, points, tasks, adaptive=adaptive, q_gain_ref=q_impact, com=com
+        plan = phase_tasks(
+            phase,
+            cfg,
+            q_init=self._q_init,
+            q_impact=q_impact,
+            com_now=snap.com,
+            com_ref=com_ref,
+            rest=rest,
+        )
+        result = self._solve(context, snap, q, v, plan, q_impact)
+        choice = servo_choice(
+            result,
+            plan,
+            old.phase,
+            q_impact=q_impact,
+            compliant=self.compliant,
+            standard_gains=(self._K_fixed, self._B_fixed),
+            tau_max=robot.tau_max,
+            config=cfg,
         )
         new = replace(
             old,
             phase=phase,
             n_solves=old.n_solves + 1,
-            s_rest=s_rest,
-            t_rest=t_rest,
-            q_rest=q_rest,
+            rest=rest,
             last_stats=(result.solve_time_s, float(result.success), result.contact_residual),
         )
-        n = self._n
-        zeros = np.zeros(n)
-        if result.success:
-            if adaptive:
-                S = self.compliant
-                tau_ff = np.where(S, 0.0, result.tau)
-                command = ServoCommand(q_impact, zeros, result.K, result.B, tau_ff)
-            else:
-                # Standard mode: fixed (stiff) servo gains around the phase's posture, the
-                # QP's torque as feed-forward (module docstring).
-                command = ServoCommand(tasks.q_ref, zeros, self._K_fixed, self._B_fixed, result.tau)
+        if choice.kind != HELD:
+            zeros = np.zeros(self._n)
+            command = ServoCommand(choice.q_ref, zeros, choice.K, choice.B, choice.tau_ff)
             new.command = command.to_vector()
-            new.K, new.B, new.tau = result.K, result.B, result.tau
-        else:
-            new.n_failures = old.n_failures + 1
-            if len(old.failures) < 20:
-                new.failures = old.failures + [(t, PHASES[phase], result.status)]
-            if adaptive and old.phase not in (IMPACT, TRACK):
-                tau_max = robot.tau_max
-                K = np.where(self.compliant, tau_max * cfg.fallback_stiffness_s, 0.0)
-                B = np.where(self.compliant, tau_max * cfg.fallback_damping_s, 0.0)
-                new.command = ServoCommand(q_impact, zeros, K, B, zeros).to_vector()
-                new.K, new.B = K, B
-                held = "compliant fallback gains"
-            else:
-                held = "the last command"
-            log.warning(
-                "t = %.3f s: whole-body QP failed in phase %s (%s); holding %s",
-                t,
-                PHASES[phase],
-                result.status,
-                held,
-            )
+            new.K, new.B = choice.gains_K, choice.gains_B
+            if choice.tau is not None:
+                new.tau = choice.tau
+        if not result.success:
+            self._record_failure(old, new, t, phase, result.status, choice.kind)
         state.get_mutable_abstract_state(0).set_value(new)
+
+    def _solve(self, context, snap, q, v, plan, q_impact):
+        """The whole-body QP of eq. 1 at this tick's state, contacts and tasks."""
+        return self.qp.solve(
+            snap.H,
+            snap.c,
+            q,
+            v,
+            self.contact_points(snap, context),
+            plan.tasks,
+            adaptive=plan.adaptive,
+            q_gain_ref=q_impact,
+            com=(snap.com, snap.com_velocity, snap.J_com, snap.Jdot_v_com),
+        )
+
+    @staticmethod
+    def _record_failure(old, new, t, phase, status, kind):
+        new.n_failures = old.n_failures + 1
+        if len(old.failures) < 20:
+            new.failures = old.failures + [(t, PHASES[phase], status)]
+        held = "compliant fallback gains" if kind == FALLBACK else "the last command"
+        log.warning(
+            "t = %.3f s: whole-body QP failed in phase %s (%s); holding %s",
+            t,
+            PHASES[phase],
+            status,
+            held,
+        )

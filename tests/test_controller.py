@@ -1,0 +1,246 @@
+"""The whole-body controller's rules (phases, task table, servo command) without a Simulator."""
+
+import numpy as np
+import pytest
+
+from fallctl.maths.controller import (
+    FALLBACK,
+    HELD,
+    IMPACT,
+    PRE,
+    REST,
+    SOLVED,
+    TRACK,
+    ControllerConfig,
+    PlannerStatus,
+    RestAnchor,
+    fallback_gains,
+    next_phase,
+    phase_tasks,
+    rest_anchor,
+    servo_choice,
+)
+from fallctl.maths.wbqp.qp import WbqpResult
+
+V_STOP = 0.01
+SLOW = np.array([0.5 * V_STOP, 0.0, 0.0])
+FAST = np.array([0.0, 0.3, 0.0])
+NO_PLAN = PlannerStatus(has_plan=False, stopped=False)
+PLAN = PlannerStatus(has_plan=True, stopped=False)
+STOPPED = PlannerStatus(has_plan=True, stopped=True)
+
+
+def phase_after(phase, *, launched=True, hand=False, speed=FAST, planner=None):
+    return next_phase(
+        phase,
+        launched=launched,
+        hand_touch=hand,
+        com_velocity=speed,
+        planner=planner,
+        v_stop=V_STOP,
+    )
+
+
+@pytest.mark.parametrize("planner", [None, NO_PLAN, PLAN, STOPPED])
+@pytest.mark.parametrize("phase", [PRE, IMPACT, TRACK, REST])
+def test_no_launch_is_pre(phase, planner):
+    assert phase_after(phase, launched=False, hand=True, speed=SLOW, planner=planner) == PRE
+
+
+@pytest.mark.parametrize(
+    ("phase", "hand", "planner", "expected"),
+    [
+        (PRE, False, NO_PLAN, IMPACT),
+        (PRE, True, NO_PLAN, IMPACT),  # a hand touches but no plan yet
+        (IMPACT, False, PLAN, IMPACT),  # the plan arrived before the first hand contact
+        (IMPACT, True, PLAN, TRACK),
+        (TRACK, False, PLAN, TRACK),  # hand contact is latched: a bounce keeps TRACK
+        (IMPACT, False, STOPPED, REST),
+        (TRACK, True, STOPPED, REST),
+        (REST, True, STOPPED, REST),
+    ],
+)
+def test_phase_with_planner(phase, hand, planner, expected):
+    assert phase_after(phase, hand=hand, planner=planner) == expected
+
+
+def test_planner_phase_ignores_the_com_speed():
+    """With a planner only its stop ends TRACK: a slow CoM alone does not."""
+    assert phase_after(TRACK, hand=True, speed=np.zeros(3), planner=PLAN) == TRACK
+
+
+@pytest.mark.parametrize(
+    ("phase", "hand", "speed", "expected"),
+    [
+        (PRE, False, FAST, IMPACT),
+        (IMPACT, False, SLOW, IMPACT),  # slow before any hand contact: not at rest
+        (IMPACT, True, SLOW, TRACK),  # one TRACK tick before REST
+        (TRACK, True, FAST, TRACK),
+        (TRACK, False, FAST, TRACK),
+        (TRACK, True, SLOW, REST),
+        (TRACK, True, np.array([V_STOP, 0.0, 0.0]), TRACK),  # |sdot| < v_stop, strictly
+        (REST, True, FAST, REST),  # REST latches
+    ],
+)
+def test_phase_without_planner(phase, hand, speed, expected):
+    assert phase_after(phase, hand=hand, speed=speed) == expected
+
+
+def test_rest_speed_is_the_norm_of_the_velocity():
+    """Each component under v_stop, the norm above it: not at rest."""
+    diagonal = np.full(3, 0.8 * V_STOP)
+    assert np.linalg.norm(diagonal) > V_STOP
+    assert phase_after(TRACK, hand=True, speed=diagonal) == TRACK
+
+
+def test_rest_anchor_latches_the_first_rest_tick():
+    s, q = np.array([0.1, 0.0, 0.8]), np.arange(4.0)
+    assert rest_anchor(TRACK, None, 1.0, s, q) is None
+    anchor = rest_anchor(REST, None, 1.2, s, q)
+    s[:] = 9.0  # the anchor holds copies, not the caller's buffers
+    q[:] = 9.0
+    assert anchor.t == 1.2
+    np.testing.assert_array_equal(anchor.s, [0.1, 0.0, 0.8])
+    np.testing.assert_array_equal(anchor.q, np.arange(4.0))
+    assert rest_anchor(REST, anchor, 2.0, s, q) is anchor
+
+
+CFG = ControllerConfig()
+Q_INIT, Q_IMPACT = np.zeros(4), np.full(4, 0.2)
+S_NOW = np.array([0.05, 0.0, 0.75])
+PLAN_REF = (np.array([0.1, 0.0, 0.7]), np.array([0.2, 0.0, 0.0]), np.array([-1.0, 0.0, 0.0]))
+ANCHOR = RestAnchor(2.0, np.array([0.12, 0.01, 0.68]), np.full(4, 0.3))
+
+
+def tasks_of(phase, com_ref=None, rest=ANCHOR):
+    return phase_tasks(
+        phase, CFG, q_init=Q_INIT, q_impact=Q_IMPACT, com_now=S_NOW, com_ref=com_ref, rest=rest
+    )
+
+
+def test_pre_holds_the_initial_posture_in_standard_mode():
+    plan = tasks_of(PRE, com_ref=PLAN_REF)
+    assert not plan.adaptive and plan.tasks.com is None
+    assert plan.tasks.q_ref is Q_INIT
+    assert (plan.tasks.posture_kp, plan.tasks.posture_kd) == (CFG.posture_kp_pre, 40.0)
+    assert plan.tasks.w_posture == CFG.w_posture_pre
+
+
+def test_impact_keeps_only_the_gain_minimisation():
+    plan = tasks_of(IMPACT, com_ref=PLAN_REF)
+    t = plan.tasks
+    assert plan.adaptive
+    assert t.com is None and t.q_ref is None and t.w_qddot == 0.0
+    assert t.w_gain == CFG.w_gain
+
+
+def test_track_follows_the_plan_or_damps_the_com():
+    with_plan = tasks_of(TRACK, com_ref=PLAN_REF)
+    assert with_plan.adaptive
+    for got, want in zip(with_plan.tasks.com, PLAN_REF, strict=True):
+        np.testing.assert_array_equal(got, want)
+    damping = tasks_of(TRACK).tasks
+    np.testing.assert_array_equal(damping.com[0], S_NOW)
+    np.testing.assert_array_equal(np.concatenate(damping.com[1:]), np.zeros(6))
+    for t in (with_plan.tasks, damping):
+        assert t.q_ref is Q_IMPACT
+        assert (t.w_posture, t.w_com, t.w_gain) == (CFG.w_posture_track, CFG.w_com, CFG.w_gain)
+
+
+def test_rest_is_a_set_point_with_the_rest_posture():
+    stop = (np.array([0.11, 0.0, 0.69]), np.zeros(3), np.zeros(3))
+    for com_ref, target in ((stop, stop[0]), (None, ANCHOR.s)):
+        plan = tasks_of(REST, com_ref=com_ref)
+        assert not plan.adaptive
+        np.testing.assert_array_equal(plan.tasks.com[0], target)
+        np.testing.assert_array_equal(np.concatenate(plan.tasks.com[1:]), np.zeros(6))
+        assert plan.tasks.q_ref is ANCHOR.q
+        assert plan.tasks.w_posture == CFG.w_posture_rest > CFG.w_posture_track
+        assert plan.tasks.posture_kp == CFG.posture_kp_pre
+
+
+TAU_MAX = np.array([100.0, 50.0, 20.0, 10.0])
+COMPLIANT = np.array([True, True, False, False])
+STANDARD = (np.full(4, 1000.0), np.full(4, 30.0))
+
+
+def solve_result(success: bool) -> WbqpResult:
+    """A solve's outcome as the whole-body QP returns it (values typed by hand)."""
+    return WbqpResult(
+        success=success,
+        status="SolutionResult.kSolutionFound" if success else "SolutionResult.kIterationLimit",
+        qddot=np.zeros(10),
+        forces=[],
+        tau=np.array([5.0, -4.0, 3.0, -2.0]),
+        K=np.array([40.0, 30.0, 0.0, 0.0]),
+        B=np.array([4.0, 3.0, 0.0, 0.0]),
+        lam=np.zeros(0),
+        solve_time_s=1e-3,
+        adaptive=True,
+    )
+
+
+def choose(success, phase, previous_phase):
+    return servo_choice(
+        solve_result(success),
+        tasks_of(phase, com_ref=PLAN_REF),
+        previous_phase,
+        q_impact=Q_IMPACT,
+        compliant=COMPLIANT,
+        standard_gains=STANDARD,
+        tau_max=TAU_MAX,
+        config=CFG,
+    )
+
+
+def test_adaptive_solve_commands_the_qp_gains_around_the_impact_posture():
+    c = choose(True, TRACK, IMPACT)
+    assert c.kind == SOLVED
+    np.testing.assert_array_equal(c.q_ref, Q_IMPACT)
+    np.testing.assert_array_equal(c.K, [40.0, 30.0, 0.0, 0.0])
+    np.testing.assert_array_equal(c.B, [4.0, 3.0, 0.0, 0.0])
+    # The PD law gives the compliant joints their torque: no feed-forward there.
+    np.testing.assert_array_equal(c.tau_ff, [0.0, 0.0, 3.0, -2.0])
+    np.testing.assert_array_equal(c.tau, [5.0, -4.0, 3.0, -2.0])
+
+
+@pytest.mark.parametrize("phase", [PRE, REST])
+def test_standard_solve_commands_the_stiff_gains_around_the_phase_posture(phase):
+    c = choose(True, phase, phase)
+    assert c.kind == SOLVED
+    np.testing.assert_array_equal(c.q_ref, Q_INIT if phase == PRE else ANCHOR.q)
+    np.testing.assert_array_equal(c.K, STANDARD[0])
+    np.testing.assert_array_equal(c.B, STANDARD[1])
+    np.testing.assert_array_equal(c.tau_ff, [5.0, -4.0, 3.0, -2.0])
+    np.testing.assert_array_equal(c.gains_K, [40.0, 30.0, 0.0, 0.0])  # reported: the QP's
+
+
+@pytest.mark.parametrize("phase", [IMPACT, TRACK])
+def test_failed_first_adaptive_solve_falls_back_to_compliant_gains(phase):
+    c = choose(False, phase, PRE)
+    assert c.kind == FALLBACK
+    np.testing.assert_array_equal(c.q_ref, Q_IMPACT)
+    # K = tau_max * 1 /rad and B = tau_max * 0.2 s/rad on the limbs' joints only.
+    np.testing.assert_allclose(c.K, [100.0, 50.0, 0.0, 0.0])
+    np.testing.assert_allclose(c.B, [20.0, 10.0, 0.0, 0.0])
+    np.testing.assert_array_equal(c.tau_ff, np.zeros(4))
+    assert c.tau is None  # the reported QP torque stays the last good one
+    np.testing.assert_array_equal(c.gains_K, c.K)
+
+
+@pytest.mark.parametrize(
+    ("phase", "previous_phase"),
+    [(IMPACT, IMPACT), (TRACK, IMPACT), (TRACK, TRACK), (PRE, PRE), (REST, TRACK), (REST, REST)],
+)
+def test_failed_solve_holds_the_last_command(phase, previous_phase):
+    """After an adaptive command, or in the standard QP, a failure holds what was sent."""
+    c = choose(False, phase, previous_phase)
+    assert c.kind == HELD
+    assert c.q_ref is None and c.K is None and c.tau is None
+
+
+def test_fallback_gains_scale_with_the_config():
+    cfg = ControllerConfig(fallback_stiffness_s=3.0, fallback_damping_s=0.5)
+    K, B = fallback_gains(TAU_MAX, COMPLIANT, cfg)
+    np.testing.assert_allclose(K, [300.0, 150.0, 0.0, 0.0])
+    np.testing.assert_allclose(B, [50.0, 25.0, 0.0, 0.0])
