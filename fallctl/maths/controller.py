@@ -323,9 +323,10 @@ def servo_choice(
         Solved, adaptive: q_ref = q_impact with the QP's K and B, the QP torque as
         feed-forward on the non-compliant joints only (the compliant ones get theirs
         from the PD law). Solved, standard: the phase's posture with the fixed stiff
-        gains and the QP torque as feed-forward (a position-controlled robot: torque
-        alone, held 5 ms between ticks, let the arms and a lateral sway drift at
-        1-4 cm/s). Failed, adaptive, with no adaptive command before: the compliant
+        gains and the QP torque as feed-forward: a position-controlled robot, as a real
+        HRP-4 is (torque control alone, held for 5 ms between ticks, let the arms' yaw
+        and roll and a lateral sway drift and grow at rest, 1-4 cm/s, whatever the
+        posture gains of the QP). Failed, adaptive, with no adaptive command before: the compliant
         fallback gains around q_impact. Failed otherwise: hold the last command.
     """
     n = len(tau_max)

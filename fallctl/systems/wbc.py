@@ -4,11 +4,10 @@ The phases, their tasks and the servo-command rules are pure functions of
 :mod:`fallctl.maths.controller` (section VI, described there). This LeafSystem reads its
 ports, calls them, solves the whole-body QP, stores the result and logs failures.
 
-In the standard QP the robot is position controlled, as a real HRP-4 is: its servos hold
-the phase's posture reference with fixed stiff gains (``standard_gains``, the stiff PD
-baseline's) and the QP's torques are their feed-forward. Torque control alone, held for
-5 ms between ticks, let the arms' yaw and roll and a lateral sway drift and grow at rest
-(1-4 cm/s), whatever the posture gains of the QP.
+In the standard QP (PRE, REST) the robot is position controlled, as a real HRP-4 is: its
+servos hold the phase's posture with fixed stiff gains (``standard_gains``, the stiff PD
+baseline's) and the QP's torques are their feed-forward (why: measured drift under torque
+control alone, in :func:`fallctl.maths.controller.servo_choice`).
 """
 
 from __future__ import annotations
