@@ -79,3 +79,15 @@ class SolverError(FallctlError):
 
 class NonFiniteInputError(FallctlError):
     """A NaN or infinite value reached a stage that cannot use it."""
+
+
+class CampaignError(FallctlError):
+    """A campaign spec or its output folder cannot be run as written.
+
+    For example an unknown dotted scenario key in ``vary``, a distribution with
+    low > high or sigma <= 0, samples <= 0, or results of another spec in ``--out``.
+    """
+
+
+class ClusterError(FallctlError):
+    """The Ray cluster to run on cannot be reached or started (``--address``)."""

@@ -2,6 +2,7 @@
 
 fallctl simulate [--scenario FILE] [--controller NAME] [--duration S] [--out DIR]
 fallctl compare [--scenarios ...] [--controllers ...] [--out DIR] [--jobs N] [--duration S]
+fallctl campaign SPEC.yaml [--out DIR] [--samples N] [--address ADDR] [--resume] [--jobs N]
 fallctl model-info [--json]
 fallctl build-model [PATH]
 """
@@ -108,6 +109,30 @@ def _cmd_compare(args) -> int:
     return 1 if bad else 0
 
 
+def _cmd_campaign(args) -> int:
+    from fallctl.app.campaign import DEFAULT_OUT as CAMPAIGN_OUT
+    from fallctl.app.campaign import run_campaign
+    from fallctl.app.campaign_spec import load_campaign_spec
+
+    spec = load_campaign_spec(args.spec, samples=args.samples)
+    out = Path(args.out) if args.out else CAMPAIGN_OUT / spec.name
+    done = run_campaign(
+        spec,
+        out,
+        address=args.address,
+        jobs=args.jobs,
+        resume=args.resume,
+        progress=not args.quiet,
+        artifacts=args.artifacts,
+    )
+    print(
+        f"campaign {spec.name}: {done['runs']} runs ({done['skipped']} already done, "
+        f"{done['ran']} run in {done['wall_s']:.1f} s), {done['failed']} errors; "
+        f"results in {out / 'results'}/, report in {out / 'report.html'}"
+    )
+    return 1 if done["failed"] else 0
+
+
 def _cmd_model_info(args) -> int:
     from fallctl.plant.model_info import model_info
 
@@ -187,6 +212,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-replay", action="store_true", help="skip each run's replay.html")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(func=_cmd_compare)
+
+    p = sub.add_parser("campaign", help="every controller on sampled falls, on Ray, resumable")
+    p.add_argument("spec", help="campaign spec YAML (base scenario, controllers, vary)")
+    p.add_argument("--out", help="output folder (default: out/campaign/<name>)")
+    p.add_argument("--samples", type=int, help="number of samples (overrides the spec's)")
+    p.add_argument("--address", help="HOST:PORT of a running Ray cluster (default: embedded)")
+    p.add_argument("--resume", action="store_true", help="skip the pairs already in --out")
+    p.add_argument("--jobs", type=int, help="runs in flight (default: the cluster's CPUs)")
+    p.add_argument("--artifacts", type=int, default=0, help="plots and replay for the N worst runs")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_campaign)
 
     p = sub.add_parser("model-info", help="print the robot model's facts")
     p.add_argument("--json", action="store_true", help="print JSON")

@@ -1,0 +1,189 @@
+"""A campaign's report: success rates with Wilson intervals, paired differences, ECDFs, maps.
+
+Built from the rows of the Parquet dataset (:func:`fallctl.app.results.read_rows`), so it
+can be rebuilt, or read from a notebook, without simulating again; rendered to
+``report.md`` and ``report.html`` from the same blocks (:mod:`fallctl.app.report_render`).
+
+A controller's success rate counts the samples on which its run did not error (an
+error row is a fault of the run, not an outcome of the fall; the errors are listed). A
+paired difference counts the samples on which neither controller's run errored, and its
+interval is Newcombe's for paired proportions (:func:`fallctl.app.stats.paired_difference`).
+"""
+
+from __future__ import annotations
+
+import itertools
+from pathlib import Path
+
+from fallctl.app.campaign_plots import plot_ecdfs, plot_outcome_maps
+from fallctl.app.campaign_spec import CampaignSpec
+from fallctl.app.report_plots import ordered
+from fallctl.app.report_render import render_html, render_markdown
+from fallctl.app.stats import paired_difference, wilson_interval
+
+DEFINITIONS = (
+    "**success**: the run reached the end, the CoM came to rest (speed below the "
+    "scenario's rest speed, 1 cm/s, to the end of the run), no trunk or head strike, and "
+    "the peak commanded torque ratio |tau_cmd| / tau_max stayed within the spec's limit.",
+    "**95 % interval** of a rate: Wilson's score interval; of a paired difference: "
+    "Newcombe's square-and-add interval for paired proportions (Stat. Med. 1998, "
+    "method 10), which uses the correlation of the two controllers' outcomes per sample.",
+    "**runs**: runs that did not error; **errors**: runs that raised, whose worker died, "
+    "or whose sample the scenario rules reject (left out of the rates).",
+)
+
+
+def _pct(x: float) -> str:
+    return "-" if x != x else f"{100 * x:.1f} %"
+
+
+def success_rates(rows: list[dict]) -> dict[str, dict]:
+    """Per controller: runs, errors, successes, rate, Wilson interval, at rest, no failure."""
+    out = {}
+    for c in ordered(rows, "controller"):
+        mine = [r for r in rows if r["controller"] == c]
+        ran = [r for r in mine if r.get("status") != "error"]
+        k = sum(bool(r.get("success")) for r in ran)
+        out[c] = {
+            "runs": len(ran),
+            "errors": len(mine) - len(ran),
+            "successes": k,
+            "rate": k / len(ran) if ran else float("nan"),
+            "interval": wilson_interval(k, len(ran)),
+            "at_rest": sum(r.get("time_to_rest_s") is not None for r in ran),
+            "no_failure": sum(r.get("failure") is False for r in ran),
+        }
+    return out
+
+
+def success_table(rows: list[dict], max_torque_ratio: float) -> tuple[list[str], list[list[str]]]:
+    """The success table: one line per controller."""
+    header = ["controller", "runs", "errors", "successes", "rate", "95 % Wilson"]
+    header += ["at rest", "no trunk/head strike", f"peak tau ratio <= {max_torque_ratio:g}"]
+    table = []
+    for c, s in success_rates(rows).items():
+        ran = [r for r in rows if r["controller"] == c and r.get("status") != "error"]
+        within = sum((r.get("peak_torque_ratio") or 0.0) <= max_torque_ratio for r in ran)
+        lo, hi = s["interval"]
+        table.append(
+            [c, str(s["runs"]), str(s["errors"]), str(s["successes"]), _pct(s["rate"])]
+            + [f"{_pct(lo)} - {_pct(hi)}", str(s["at_rest"]), str(s["no_failure"]), str(within)]
+        )
+    return header, table
+
+
+def paired_differences(rows: list[dict]) -> list[tuple[str, str, object]]:
+    """(controller 1, controller 2, PairedDifference) for every pair, on shared samples."""
+    outcome = {(r["sample"], r["controller"]): r for r in rows if r.get("status") != "error"}
+    out = []
+    for c1, c2 in itertools.combinations(ordered(rows, "controller"), 2):
+        samples = [s for s in ordered(rows, "sample") if (s, c1) in outcome and (s, c2) in outcome]
+        s1 = [bool(outcome[s, c1].get("success")) for s in samples]
+        s2 = [bool(outcome[s, c2].get("success")) for s in samples]
+        out.append((c1, c2, paired_difference(s1, s2)))
+    return out
+
+
+def paired_table(rows: list[dict]) -> tuple[list[str], list[list[str]]]:
+    """The paired differences: one line per pair of controllers."""
+    header = ["A - B", "samples", "both", "only A", "only B", "neither", "difference"]
+    header.append("95 % Newcombe")
+    table = [
+        [f"{c1} - {c2}", str(d.n), str(d.both), str(d.only_1), str(d.only_2), str(d.neither)]
+        + [_pct(d.difference), f"{_pct(d.low)} - {_pct(d.high)}"]
+        for c1, c2, d in paired_differences(rows)
+    ]
+    return header, table
+
+
+def worst_table(worst: list[dict], out_dir: Path) -> tuple[list[str], list[list[str]]]:
+    """The worst runs with their scenario files and the command that replays each.
+
+    Links are relative to ``out_dir`` (the report's folder), the commands name the files
+    as ``out_dir/cases/...``.
+    """
+    header = ["sample", "controller", "status", "at rest", "failure", "peak tau ratio"]
+    header += ["scenario file", "replay"]
+    table = []
+    for r in worst:
+        ratio = r.get("peak_torque_ratio")
+        case = r.get("case")
+        command = f"`fallctl simulate --scenario {Path(out_dir, case or '')} "
+        command += f"--controller {r['controller']}`"
+        artifacts = f" [outputs]({r['artifacts']}/replay.html)" if r.get("artifacts") else ""
+        table.append(
+            [r["sample"], r["controller"], str(r.get("status"))]
+            + ["no" if r.get("time_to_rest_s") is None else "yes"]
+            + ["**yes**" if r.get("failure") else "no", "-" if ratio is None else f"{ratio:.2f}"]
+            + [f"[{case}]({case})" if case else "-", (command if case else "-") + artifacts]
+        )
+    return header, table
+
+
+def _vary_items(spec: CampaignSpec) -> list[str]:
+    items = []
+    for key, d in spec.vary.items():
+        text = f"{d.kind} ({d.a:g}, {d.b:g})"
+        if d.min is not None or d.max is not None:
+            text += f" truncated to [{d.min if d.min is not None else '-inf'}, "
+            text += f"{d.max if d.max is not None else 'inf'}]"
+        items.append(f"`{key}`: {text}")
+    return items or ["nothing: every sample is the base scenario"]
+
+
+def report_blocks(
+    spec: CampaignSpec, rows: list[dict], worst: list[dict], plots: dict, out_dir: Path
+) -> list:
+    """The report's content: settings, success table, paired differences, plots, worst cases."""
+    samples = ordered(rows, "sample")
+    blocks = [
+        ("h1", f"fallctl campaign: {spec.name}"),
+        (
+            "p",
+            f"{len(rows)} runs: {len(samples)} samples of `{spec.base}` x "
+            f"{len(spec.controllers)} controllers ({', '.join(spec.controllers)}); sampler "
+            f"{spec.sampler}, seed {spec.seed}, "
+            + (f"{spec.duration_s} s each." if spec.duration_s else "the base's duration."),
+        ),
+        ("h2", "Varied parameters"),
+        ("ul", _vary_items(spec)),
+        ("h2", "Success rates"),
+        ("table", *success_table(rows, spec.max_torque_ratio)),
+        ("h2", "Paired differences of the success rates"),
+        ("table", *paired_table(rows)),
+        ("h2", f"Worst {len(worst)} runs"),
+        ("table", *worst_table(worst, out_dir)),
+    ]
+    errors = [r for r in rows if r.get("status") == "error"]
+    if errors:
+        blocks.append(("h2", f"Runs that errored ({len(errors)})"))
+        blocks.append(("ul", [f"**{r['run']}**: `{r.get('error')}`" for r in errors]))
+    blocks += [("h2", "Definitions"), ("ul", list(DEFINITIONS)), ("h2", "Plots")]
+    blocks += [("img", f"plots/{Path(p).name}", name) for name, p in plots.items()]
+    return blocks
+
+
+def write_campaign_report(
+    out_dir: Path, spec: CampaignSpec, rows: list[dict], worst: list[dict]
+) -> dict[str, Path]:
+    """Write the plots, ``report.md`` and ``report.html``; the written paths by name."""
+    out = Path(out_dir)
+    plots = plot_ecdfs(out, rows)
+    plots.update(plot_outcome_maps(out, rows, list(spec.vary)))
+    blocks = report_blocks(spec, rows, worst, plots, out)
+    md, page = out / "report.md", out / "report.html"
+    md.write_text(render_markdown(blocks))
+    page.write_text(render_html(blocks, f"fallctl campaign {spec.name}"))
+    return {"report.md": md, "report.html": page, **plots}
+
+
+__all__ = [
+    "DEFINITIONS",
+    "paired_differences",
+    "paired_table",
+    "report_blocks",
+    "success_rates",
+    "success_table",
+    "worst_table",
+    "write_campaign_report",
+]

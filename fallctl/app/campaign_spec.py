@@ -1,0 +1,310 @@
+"""A campaign spec: a base scenario, the controllers, and the distributions of varied keys.
+
+Loaded from YAML into :class:`CampaignSpec`, every key checked before anything runs::
+
+    name: wall_mc
+    base: wall_fall                 # a scenario name (scenarios/) or a YAML file
+    controllers: [pd, adaptive-mpc]
+    samples: 200
+    seed: 1
+    sampler: random                 # or sobol / latin
+    duration_s: 3.0
+    vary:                           # scalar scenario fields, dotted; list items by index
+      push.force_N: {uniform: [150, 450]}
+      push.direction[1]: {uniform: [-0.27, 0.27]}
+      contact.mu: {normal: [0.7, 0.1], min: 0.3}
+
+Errors name the key at fault (``vary.push.forse_N``, ``samples``); a varied key is
+checked against :class:`fallctl.config.Scenario` with the scenario loader's own schema
+checker, so it gets the same message as a typo in a scenario file.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import re
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+from fallctl.app.scenario_files import resolve_controllers, resolve_scenarios
+from fallctl.config import Scenario, _check_against_schema, _check_type, load_scenario
+from fallctl.errors import CampaignError, ScenarioError
+
+SAMPLERS = ("random", "sobol", "latin")
+KINDS = ("uniform", "normal", "loguniform")
+_KEY = re.compile(r"^([A-Za-z_]\w*)(?:\[(\d+)\])?$")
+
+
+@dataclass(frozen=True)
+class Distribution:
+    """One varied key's distribution.
+
+    ``uniform: [low, high]`` and ``loguniform: [low, high]`` (0 < low) draw in
+    [low, high]; ``normal: [mu, sigma]`` with optional ``min`` / ``max`` is the normal
+    *truncated* to [min, max] (mapped through the truncated inverse CDF, so no mass piles up
+    on a bound as clipping would). Values are in the unit of the scenario field.
+    """
+
+    kind: str
+    a: float
+    b: float
+    min: float | None = None
+    max: float | None = None
+
+    @property
+    def bounds(self) -> tuple[float, float]:
+        """[low, high] every draw lies in (infinite for an unbounded normal side)."""
+        if self.kind == "normal":
+            lo = -float("inf") if self.min is None else self.min
+            return lo, float("inf") if self.max is None else self.max
+        return self.a, self.b
+
+
+@dataclass(frozen=True)
+class CampaignSpec:
+    """A Monte Carlo campaign: every controller on every sample (paired comparison).
+
+    ``duration_s`` [s] is the simulated time of each run (None: the base scenario's);
+    ``max_torque_ratio`` [1] the peak |tau_cmd| / tau_max a successful run stays within;
+    ``worst_cases`` the number of worst (sample, controller) runs the report lists, each
+    with a replayable scenario file.
+    """
+
+    name: str
+    base: str
+    controllers: tuple[str, ...]
+    samples: int
+    seed: int = 0
+    sampler: str = "random"
+    duration_s: float | None = None
+    vary: dict[str, Distribution] = field(default_factory=dict)
+    max_torque_ratio: float = 1.0
+    worst_cases: int = 10
+
+    def base_scenario(self) -> Scenario:
+        """The base scenario, loaded (a name of ``scenarios/`` or a file path)."""
+        ((_, path),) = resolve_scenarios([self.base])
+        return load_scenario(path)
+
+    def as_dict(self) -> dict:
+        """Plain data (YAML / JSON), loadable again by :func:`parse_campaign_spec`."""
+        data = dataclasses.asdict(self)
+        data["controllers"] = list(self.controllers)
+        data["vary"] = {k: _dist_dict(d) for k, d in self.vary.items()}
+        return data
+
+
+def _dist_dict(d: Distribution) -> dict:
+    out = {d.kind: [d.a, d.b]}
+    out.update({k: v for k, v in (("min", d.min), ("max", d.max)) if v is not None})
+    return out
+
+
+def parse_key(key: str) -> list[str | int]:
+    """``"push.direction[1]"`` -> ``["push", "direction", 1]``; CampaignError if malformed."""
+    parts: list[str | int] = []
+    for piece in str(key).split("."):
+        m = _KEY.match(piece)
+        if not m:
+            raise CampaignError(f"vary key '{key}': not a dotted scenario field ('{piece}')")
+        parts.append(m.group(1))
+        if m.group(2) is not None:
+            parts.append(int(m.group(2)))
+    return parts
+
+
+def _nest(parts: list[str | int], value: float, base) -> dict:
+    """The YAML mapping a scenario file would hold to set ``parts`` to ``value``."""
+    head, rest = parts[0], parts[1:]
+    current = getattr(base, head, None)  # None: an unknown key, which the schema names
+    if rest and isinstance(rest[0], int) and isinstance(current, list):
+        items = [float(v) for v in current]
+        if rest[0] >= len(items):
+            raise ScenarioError(f"'{head}[{rest[0]}]': the list has {len(items)} items")
+        items[rest[0]] = value
+        return {head: items}
+    return {head: _nest(rest, value, current) if rest else value}
+
+
+def check_key(key: str, base: Scenario) -> list[str | int]:
+    """Parse a varied key and check it names a number of the scenario (not a flag or name)."""
+    parts = parse_key(key)
+    try:
+        _check_against_schema(Scenario, _nest(parts, 0.0, base), "")
+    except ScenarioError as exc:
+        raise CampaignError(f"vary key '{key}': {exc}") from None
+    hint = Scenario
+    for p in parts:
+        if isinstance(p, int):
+            (hint,) = typing.get_args(hint)
+        else:
+            hint = typing.get_type_hints(hint)[p]
+    if hint is not float:
+        raise CampaignError(f"vary key '{key}': not a number field of the scenario ({hint})")
+    return parts
+
+
+def apply_values(base: Scenario, values: dict[str, float], name: str) -> Scenario:
+    """A copy of ``base`` with each dotted key set, renamed ``name``, validated.
+
+    Raises ScenarioError (from :meth:`Scenario.validate`, naming the key) for a sample the
+    scenario rules reject, e.g. a wall angle outside [-45, 45] deg.
+    """
+    scenario = copy.deepcopy(base)
+    scenario.name = name
+    for key, value in values.items():
+        *parents, last = parse_key(key)
+        target = scenario
+        for p in parents:
+            target = target[p] if isinstance(p, int) else getattr(target, p)
+        if isinstance(last, int):
+            target[last] = float(value)
+        else:
+            setattr(target, last, float(value))
+    scenario.validate()
+    return scenario
+
+
+def scenario_yaml(scenario: Scenario) -> str:
+    """The whole scenario as a YAML scenario file, loadable by ``load_scenario``."""
+    return yaml.safe_dump(dataclasses.asdict(scenario), sort_keys=False, width=88)
+
+
+def parse_distribution(key: str, data) -> Distribution:
+    """``{uniform: [lo, hi]}``, ``{loguniform: [lo, hi]}`` or ``{normal: [mu, sigma], min, max}``.
+
+    Raises CampaignError naming ``vary.<key>`` for an unknown kind, low > high, a
+    loguniform low <= 0, sigma <= 0, or min > max.
+    """
+    where = f"vary.{key}"
+    if not isinstance(data, dict):
+        raise CampaignError(f"{where}: expected a mapping like {{uniform: [low, high]}}")
+    kinds = [k for k in data if k in KINDS]
+    extra = [k for k in data if k not in KINDS + ("min", "max")]
+    if len(kinds) != 1 or extra:
+        raise CampaignError(
+            f"{where}: expected exactly one of {', '.join(KINDS)} (and, for normal, "
+            f"min / max), got {', '.join(map(str, data))}"
+        )
+    kind = kinds[0]
+    params = data[kind]
+    _check_type(list[float], params, f"{where}.{kind}")
+    if len(params) != 2:
+        raise CampaignError(f"{where}.{kind}: expected 2 numbers, got {params!r}")
+    a, b = (float(v) for v in params)
+    bounds = {}
+    for side in ("min", "max"):
+        if side in data:
+            if kind != "normal":
+                raise CampaignError(f"{where}.{side}: only a normal takes min / max")
+            _check_type(float, data[side], f"{where}.{side}")
+            bounds[side] = float(data[side])
+    if kind in ("uniform", "loguniform") and not a <= b:
+        raise CampaignError(f"{where}.{kind}: low = {a} > high = {b}")
+    if kind == "loguniform" and a <= 0:
+        raise CampaignError(f"{where}.loguniform: low = {a} must be > 0")
+    if kind == "normal" and not b > 0:
+        raise CampaignError(f"{where}.normal: sigma = {b} must be > 0")
+    if bounds.get("min", -float("inf")) >= bounds.get("max", float("inf")):
+        raise CampaignError(f"{where}: min = {bounds['min']} >= max = {bounds['max']}")
+    return Distribution(kind, a, b, bounds.get("min"), bounds.get("max"))
+
+
+_TOP = {
+    "name": str,
+    "base": str,
+    "controllers": list[str],
+    "samples": int,
+    "seed": int,
+    "sampler": str,
+    "duration_s": float | None,
+    "max_torque_ratio": float,
+    "worst_cases": int,
+}
+
+
+def parse_campaign_spec(data, origin: str = "<spec>", samples: int | None = None) -> CampaignSpec:
+    """A :class:`CampaignSpec` from YAML data, every key and value checked.
+
+    ``samples`` overrides the spec's (``--samples``). Raises CampaignError naming the key.
+    """
+    if not isinstance(data, dict):
+        raise CampaignError(f"{origin}: expected a mapping, got {type(data).__name__}")
+    for key in data:
+        if key not in _TOP and key != "vary":
+            raise CampaignError(
+                f"{origin}: unknown campaign key '{key}'; valid keys: {', '.join(_TOP)}, vary"
+            )
+    for key in ("name", "base", "controllers", "samples"):
+        if key not in data and not (key == "samples" and samples is not None):
+            raise CampaignError(f"{origin}: missing campaign key '{key}'")
+    try:
+        for key, hint in _TOP.items():
+            if key in data:
+                _check_type(hint, data[key], key)
+    except ScenarioError as exc:
+        message = str(exc).replace("scenario key", "campaign key")
+        raise CampaignError(f"{origin}: {message}") from None
+    fields = {k: v for k, v in data.items() if k != "vary"}
+    if samples is not None:
+        fields["samples"] = samples
+    if fields["samples"] <= 0:
+        raise CampaignError(f"{origin}: samples = {fields['samples']} must be > 0")
+    if fields.get("sampler", "random") not in SAMPLERS:
+        raise CampaignError(
+            f"{origin}: sampler '{fields['sampler']}' is not one of {', '.join(SAMPLERS)}"
+        )
+    if fields.get("duration_s") is not None and not fields["duration_s"] > 0:
+        raise CampaignError(f"{origin}: duration_s = {fields['duration_s']} must be > 0")
+    if fields.get("worst_cases", 0) < 0:
+        raise CampaignError(f"{origin}: worst_cases = {fields['worst_cases']} must be >= 0")
+    try:
+        fields["controllers"] = tuple(resolve_controllers(fields["controllers"] or None))
+        spec = CampaignSpec(**fields)
+        base = spec.base_scenario()
+    except ScenarioError as exc:
+        raise CampaignError(f"{origin}: {exc}") from None
+    vary = data.get("vary") or {}
+    if not isinstance(vary, dict):
+        raise CampaignError(f"{origin}: vary: expected a mapping of dotted keys")
+    for key, dist in vary.items():
+        check_key(key, base)
+        vary[key] = parse_distribution(key, dist)
+    return dataclasses.replace(spec, vary=dict(vary))
+
+
+def load_campaign_spec(
+    path: str | Path | None = None, *, text: str | None = None, samples: int | None = None
+) -> CampaignSpec:
+    """Load a campaign spec from a YAML file (or a YAML string); see the module docstring."""
+    if path is not None:
+        path = Path(path)
+        if not path.is_file():
+            raise CampaignError(f"campaign spec '{path}' does not exist")
+        text, origin = path.read_text(), str(path)
+    else:
+        origin = "<text>"
+    try:
+        data = yaml.safe_load(text or "")
+    except yaml.YAMLError as exc:
+        raise CampaignError(f"{origin}: not valid YAML: {exc}") from None
+    return parse_campaign_spec(data, origin, samples)
+
+
+__all__ = [
+    "KINDS",
+    "SAMPLERS",
+    "CampaignSpec",
+    "Distribution",
+    "apply_values",
+    "check_key",
+    "load_campaign_spec",
+    "parse_campaign_spec",
+    "parse_distribution",
+    "parse_key",
+    "scenario_yaml",
+]
