@@ -49,3 +49,19 @@ def wall_impact():
         plant.GetPositions(pc), plant.GetVelocities(pc), context.get_time()
     )
     return fall.scene.robot, snap, fall.scene.surfaces
+
+
+@pytest.fixture(scope="session")
+def ray_cluster():
+    """One embedded Ray cluster (2 CPUs) for the whole session; yields its GCS address.
+
+    compare and campaign reuse a Ray already initialised in the process, and a subprocess
+    joins it with --address, so the ~4-8 s start is paid once.
+    """
+    import ray
+
+    from fallctl.app import engine
+
+    engine.connect(num_cpus=2)
+    yield ray.get_runtime_context().gcs_address
+    ray.shutdown()

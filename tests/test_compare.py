@@ -10,7 +10,6 @@ from pathlib import Path
 import pytest
 
 from fallctl.app.cli import main
-from fallctl.app.parallel import run_jobs
 from fallctl.app.report import read_metrics_csv, write_metrics_csv
 
 SCENARIOS = ("wall_fall", "ground_fall")
@@ -26,7 +25,7 @@ def run_cli(argv):
 
 
 @pytest.fixture(scope="module")
-def comparison(tmp_path_factory):
+def comparison(tmp_path_factory, ray_cluster):
     """2 scenarios x 2 controllers, 0.9 s each (impact at ~0.4 s / ~0.7 s), 2 processes."""
     out = tmp_path_factory.mktemp("compare")
     argv = ["compare", "--scenarios", *SCENARIOS, "--controllers", *CONTROLLERS]
@@ -135,7 +134,7 @@ def test_notebook_shows_the_comparison(comparison, monkeypatch):
         assert f"| {s} | adaptive-mpc | ok |" in markdown
 
 
-def test_a_failing_run_becomes_an_error_row_and_the_others_go_on(tmp_path):
+def test_a_failing_run_becomes_an_error_row_and_the_others_go_on(tmp_path, ray_cluster):
     bad = tmp_path / "wall_in_robot.yaml"
     bad.write_text("name: wall_in_robot\nwall: {distance_m: 0.3}\n")
     good = tmp_path / "short.yaml"
@@ -157,24 +156,35 @@ def test_a_failing_run_becomes_an_error_row_and_the_others_go_on(tmp_path):
     assert not (out / "short__pd" / "replay.html").exists()  # --no-replay
 
 
-def _crash_on_two(item):
+def _crash_or_raise(item):
     if item == 2:
         os._exit(3)  # a worker that dies, as a segfault would
+    if item == 3:
+        raise ValueError("item three is bad")
     return item * 10
 
 
-@pytest.mark.parametrize("per_pool", [64, 2])
-def test_a_dying_worker_fails_only_its_own_job(per_pool, monkeypatch):
-    import fallctl.app.parallel
+def test_a_dying_worker_or_a_raising_task_fails_only_its_own_item(ray_cluster):
+    import sys
 
-    monkeypatch.setattr(fallctl.app.parallel, "JOBS_PER_POOL", per_pool)
-    done = []
-    results = run_jobs(
-        [0, 1, 2, 3, 4], _crash_on_two, 2, lambda i, r: done.append(i), lambda i, e: repr(e)
-    )
-    assert results[:2] == [0, 10] and results[3:] == [30, 40]
-    assert "BrokenProcessPool" in results[2]
-    assert sorted(done) == [0, 1, 2, 3, 4]
+    from ray import cloudpickle
+
+    from fallctl.app.engine import run_tasks
+
+    # tests/ is not importable in the workers: ship this module's function by value
+    cloudpickle.register_pickle_by_value(sys.modules[__name__])
+
+    results, batches = {}, []
+
+    def on_batch(batch):
+        batches.append(len(batch))
+        results.update(batch)
+
+    run_tasks(_crash_or_raise, range(6), on_batch, lambda i, msg: msg, max_in_flight=2)
+    assert sum(batches) == 6 and sorted(results) == list(range(6))
+    assert [results[i] for i in (0, 1, 4, 5)] == [0, 10, 40, 50]
+    assert results[2].startswith("WorkerCrashedError: ")
+    assert results[3] == "ValueError: item three is bad"
 
 
 def test_unknown_names_list_the_valid_ones(tmp_path):

@@ -97,6 +97,7 @@ def _cmd_compare(args) -> int:
         out,
         duration_s=args.duration,
         jobs=args.jobs,
+        address=args.address,
         replay=not args.no_replay,
         progress=not args.quiet,
     )
@@ -207,7 +208,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--controllers", nargs="+", metavar="NAME", help="controller names (default: all)"
     )
     p.add_argument("--out", help="output folder (default: out/compare)")
-    p.add_argument("--jobs", type=int, help="parallel worker processes (default: the cores)")
+    p.add_argument("--jobs", type=int, help="parallel runs (default: the cores)")
+    p.add_argument("--address", help="HOST:PORT of a running Ray cluster (default: embedded)")
     p.add_argument("--duration", type=float, help="simulated time of each run [s]")
     p.add_argument("--no-replay", action="store_true", help="skip each run's replay.html")
     p.add_argument("--quiet", action="store_true", help="no progress lines")

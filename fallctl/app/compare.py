@@ -1,7 +1,7 @@
 """Strategies side by side: every (scenario, controller) pair, run in parallel, with metrics.
 
-``run_comparison(scenarios, controllers, out_dir)`` runs each pair in its own worker process
-(``concurrent.futures.ProcessPoolExecutor``, "spawn" start: Drake and fork do not mix)
+``run_comparison(scenarios, controllers, out_dir)`` runs each pair as one Ray task on the
+engine of campaigns (:mod:`fallctl.app.engine`: a grid is a campaign without randomness)
 and writes, under ``out_dir``::
 
     <scenario>__<controller>/   what ``fallctl simulate`` writes (summary.json, log.npz,
@@ -11,7 +11,9 @@ and writes, under ``out_dir``::
     compare.json                the settings and the scenarios' descriptions
     report.md, report.html      the table and the plots (see :mod:`fallctl.report`)
 
-A run that raises becomes a row with status "error" and its message; the others go on.
+A run that raises, or whose worker dies, becomes a row with status "error" and its
+message; the others go on. The workers write the run folders: on a cluster of several
+machines ``out_dir`` must be on a file system they share.
 """
 
 from __future__ import annotations
@@ -24,10 +26,10 @@ import traceback
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
-from functools import lru_cache
 from pathlib import Path
 
-from fallctl.app.parallel import default_jobs, run_jobs
+from fallctl.app import engine
+from fallctl.app.runs import exception_message, fall_row
 from fallctl.app.scenario_files import resolve_controllers, resolve_scenarios
 from fallctl.errors import FallctlError
 
@@ -56,22 +58,13 @@ class RunSpec:
         return f"{self.scenario}__{self.controller}"
 
 
-@lru_cache(maxsize=1)
-def _robot_index():
-    from fallctl.plant.model_info import load_robot_plant
-    from fallctl.plant.scene import make_robot_index
-
-    return make_robot_index(load_robot_plant())
-
-
 def _base_row(spec: RunSpec) -> dict:
     return {"scenario": spec.scenario, "controller": spec.controller, "run": spec.key}
 
 
-def error_row(spec: RunSpec, exc: BaseException) -> dict:
-    """The row of a run that raised ``exc``: status "error" and the first line of it."""
-    message = str(exc).splitlines()[0] if str(exc) else ""
-    return _base_row(spec) | {"status": "error", "error": f"{type(exc).__name__}: {message}"}
+def error_row(spec: RunSpec, message: str) -> dict:
+    """The row of a run that failed with ``message`` (``"TypeName: first line"``)."""
+    return _base_row(spec) | {"status": "error", "error": message}
 
 
 @contextmanager
@@ -98,18 +91,15 @@ def _log_to(path: Path) -> Iterator[None]:
 def run_one(spec: RunSpec) -> dict:
     """Run one pair and return its row (the worker of :func:`run_comparison`).
 
-    Simulates with :func:`fallctl.simulate.run_fall`, computes the metrics of
-    :mod:`fallctl.metrics` from the logs and writes them to ``metrics.json`` in the run's
-    folder, where its log messages go too (``run.log``). Never raises: an exception
-    becomes a row with status "error" (its traceback in ``error.txt``). A simulation
-    stopped early (NaN, solver error) gives status "incomplete", its metrics computed on
-    what was logged.
+    The row is :func:`fallctl.app.runs.fall_row`'s (the row of campaigns too), written to
+    ``metrics.json`` in the run's folder with the run's outputs and its log messages
+    (``run.log``). Never raises: an exception becomes a row with status "error" (its
+    traceback in ``error.txt``). A simulation stopped early (NaN, solver error) gives
+    status "incomplete", its metrics computed on what was logged.
     """
     row = _base_row(spec)
     wall0 = time.perf_counter()
     try:
-        from fallctl.app.metrics import compute_metrics
-        from fallctl.app.simulate import run_fall
         from fallctl.config import load_scenario
 
         # A folder reused from an earlier comparison must not show that run's results.
@@ -118,38 +108,19 @@ def run_one(spec: RunSpec) -> dict:
 
         scenario = load_scenario(spec.path)
         with _log_to(Path(spec.out_dir) / "run.log"):
-            result = run_fall(
+            row |= fall_row(
                 scenario,
                 spec.controller,
-                duration=spec.duration_s,
+                duration_s=spec.duration_s,
                 out_dir=spec.out_dir,
                 replay=spec.replay,
+                plots=True,
             )
-        robot = _robot_index()
-        metrics = compute_metrics(
-            result.logs,
-            tau_max=robot.tau_max,
-            q_index=robot.q_index,
-            joint_names=robot.joint_names,
-            rest_speed_mps=scenario.rest_speed_mps,
-        )
-        s = result.summary
-        error = s.get("error")
-        if s.get("nan_detected") and not error:
-            error = f"NaN in the simulation at t = {s['nan_time_s']:.4f} s"
-        row.update(
-            {
-                "status": "incomplete" if error else "ok",
-                "error": error or "",
-                "sim_time_s": s["sim_time_s"],
-                "wall_time_s": s["wall_time_s"],
-            }
-        )
-        row.update(metrics.as_row())
         row["run_wall_s"] = time.perf_counter() - wall0
         Path(spec.out_dir, "metrics.json").write_text(json.dumps(row, indent=2) + "\n")
     except Exception as exc:  # noqa: BLE001 - any failure of one run becomes its row
-        row = error_row(spec, exc) | {"run_wall_s": time.perf_counter() - wall0}
+        message = exception_message(exc)
+        row = error_row(spec, message) | {"run_wall_s": time.perf_counter() - wall0}
         try:
             Path(spec.out_dir).mkdir(parents=True, exist_ok=True)
             Path(spec.out_dir, "error.txt").write_text(traceback.format_exc())
@@ -165,6 +136,7 @@ def run_comparison(
     *,
     duration_s: float | None = None,
     jobs: int | None = None,
+    address: str | None = None,
     replay: bool = True,
     progress: bool = True,
     worker: Callable[[RunSpec], dict] = run_one,
@@ -182,7 +154,10 @@ def run_comparison(
     duration_s
         Simulated time of every run [s]; None: each scenario's ``duration_s``.
     jobs
-        Worker processes (default: the number of cores).
+        Parallel runs (Ray tasks in flight; default: the number of cores); the CPUs of the
+        embedded cluster.
+    address
+        ``HOST:PORT`` of a running Ray cluster; None: an embedded local one.
     replay
         Write each run's replay.html.
     progress
@@ -197,7 +172,7 @@ def run_comparison(
     """
     from fallctl.app.report import write_metrics_csv, write_report
 
-    jobs = default_jobs() if jobs is None else jobs
+    jobs = engine.default_jobs() if jobs is None else jobs
     if jobs < 1:
         raise FallctlError(f"--jobs = {jobs}: the number of worker processes must be >= 1")
     named = resolve_scenarios(scenarios)
@@ -213,21 +188,31 @@ def run_comparison(
     if progress:
         print(
             f"fallctl compare: {len(specs)} runs ({len(named)} scenarios x "
-            f"{len(controllers)} controllers) on {min(jobs, len(specs))} processes -> {out}/",
+            f"{len(controllers)} controllers), {min(jobs, len(specs))} at a time -> {out}/",
             file=sys.stderr,
         )
-    counter = iter(range(1, len(specs) + 1))
+    by_key: dict[str, dict] = {}
 
-    def report_progress(spec: RunSpec, row: dict) -> None:
-        if not progress:
-            return
-        line = f"[{next(counter)}/{len(specs)}] {spec.scenario} x {spec.controller}: "
-        line += f"{row.get('run_wall_s', float('nan')):.1f} s"
-        if row.get("status") != "ok":
-            line += f" ({row.get('status')}: {row.get('error')})"
-        print(line, file=sys.stderr, flush=True)
+    def report_progress(batch) -> None:
+        for spec, row in batch:
+            by_key[spec.key] = row
+            if not progress:
+                continue
+            line = f"[{len(by_key)}/{len(specs)}] {spec.scenario} x {spec.controller}: "
+            line += f"{row.get('run_wall_s', float('nan')):.1f} s"
+            if row.get("status") != "ok":
+                line += f" ({row.get('status')}: {row.get('error')})"
+            print(line, file=sys.stderr, flush=True)
 
-    rows = run_jobs(specs, worker, jobs, report_progress, error_row)
+    started = engine.connect(address, jobs)
+    try:
+        engine.run_tasks(worker, specs, report_progress, error_row, max_in_flight=jobs)
+    finally:
+        if started:
+            import ray
+
+            ray.shutdown()
+    rows = [by_key[s.key] for s in specs]
     write_metrics_csv(out / "metrics.csv", rows)
     write_report(out, rows)
     return rows
