@@ -271,10 +271,11 @@ def parse_campaign_spec(data, origin: str = "<spec>", samples: int | None = None
     vary = data.get("vary") or {}
     if not isinstance(vary, dict):
         raise CampaignError(f"{origin}: vary: expected a mapping of dotted keys")
+    parsed = {}
     for key, dist in vary.items():
         check_key(key, base)
-        vary[key] = parse_distribution(key, dist)
-    return dataclasses.replace(spec, vary=dict(vary))
+        parsed[key] = parse_distribution(key, dist)
+    return dataclasses.replace(spec, vary=parsed)
 
 
 def load_campaign_spec(
