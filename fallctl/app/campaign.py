@@ -84,7 +84,15 @@ def run_task(run: CampaignRun) -> dict:
     except Exception as exc:  # noqa: BLE001 - one run's failure is its row
         row = error_row(run, exception_message(exc))
     row["run_wall_s"] = time.perf_counter() - wall0
+    row["worker_max_rss_mb"] = max_rss_mb()  # the worker's peak so far, not this run's alone
     return row
+
+
+def max_rss_mb() -> float:
+    """Peak resident memory of this process so far [MB] (Linux: ru_maxrss in KiB)."""
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
 def prepare_out(out: Path, spec: CampaignSpec, samples: list[dict], resume: bool) -> None:
@@ -170,7 +178,8 @@ def run_campaign(
     -------
     dict
         ``runs`` (pairs), ``ran`` (this call), ``skipped`` (already done), ``failed``
-        (error rows), ``wall_s`` [s] of the runs, and the written ``report``.
+        (error rows), ``wall_s`` [s] of the runs, ``driver_max_rss_mb`` [MB] and the
+        written ``report``.
     """
     from fallctl.app import engine
     from fallctl.app.campaign_cases import write_artifacts, write_cases
@@ -223,6 +232,7 @@ def run_campaign(
         "skipped": total - len(todo),
         "failed": sum(r.get("status") == "error" for r in rows),
         "wall_s": wall,
+        "driver_max_rss_mb": max_rss_mb(),
         "report": report,
     }
 
@@ -232,6 +242,7 @@ __all__ = [
     "CampaignRun",
     "error_row",
     "is_success",
+    "max_rss_mb",
     "plan_runs",
     "prepare_out",
     "run_campaign",
