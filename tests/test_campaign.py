@@ -16,10 +16,11 @@ import pytest
 import yaml
 
 from fallctl.app.campaign import is_success, run_campaign
-from fallctl.app.campaign_spec import apply_values, parse_campaign_spec
+from fallctl.app.campaign_spec import parse_campaign_spec
 from fallctl.app.cli import main
 from fallctl.app.results import append_rows, finished_pairs, part_files, read_rows
 from fallctl.app.sampling import draw_samples, inverse_cdf, unit_points
+from fallctl.app.scenario_keys import apply_values
 from fallctl.app.stats import paired_difference, wilson_interval
 from fallctl.config import load_scenario
 from fallctl.errors import CampaignError

@@ -27,10 +27,11 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from fallctl.app.campaign_spec import CampaignSpec, apply_values
+from fallctl.app.campaign_spec import CampaignSpec
 from fallctl.app.results import append_rows, finished_pairs, read_rows
 from fallctl.app.runs import exception_message, fall_row
 from fallctl.app.sampling import draw_samples, sample_id
+from fallctl.app.scenario_keys import apply_values
 from fallctl.config import Scenario
 from fallctl.errors import CampaignError, FallctlError
 

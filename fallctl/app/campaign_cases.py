@@ -13,7 +13,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from fallctl.app.campaign_spec import CampaignSpec, apply_values, scenario_yaml
+from fallctl.app.campaign_spec import CampaignSpec
+from fallctl.app.scenario_keys import apply_values, scenario_yaml
 from fallctl.errors import FallctlError
 
 CASES_DIR = "cases"

@@ -21,22 +21,19 @@ checker, so it gets the same message as a typo in a scenario file.
 
 from __future__ import annotations
 
-import copy
 import dataclasses
-import re
-import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import yaml
 
 from fallctl.app.scenario_files import resolve_controllers, resolve_scenarios
-from fallctl.config import Scenario, _check_against_schema, _check_type, load_scenario
+from fallctl.app.scenario_keys import check_key
+from fallctl.config import Scenario, _check_type, load_scenario
 from fallctl.errors import CampaignError, ScenarioError
 
 SAMPLERS = ("random", "sobol", "latin")
 KINDS = ("uniform", "normal", "loguniform")
-_KEY = re.compile(r"^([A-Za-z_]\w*)(?:\[(\d+)\])?$")
 
 
 @dataclass(frozen=True)
@@ -104,76 +101,6 @@ def _dist_dict(d: Distribution) -> dict:
     return out
 
 
-def parse_key(key: str) -> list[str | int]:
-    """``"push.direction[1]"`` -> ``["push", "direction", 1]``; CampaignError if malformed."""
-    parts: list[str | int] = []
-    for piece in str(key).split("."):
-        m = _KEY.match(piece)
-        if not m:
-            raise CampaignError(f"vary key '{key}': not a dotted scenario field ('{piece}')")
-        parts.append(m.group(1))
-        if m.group(2) is not None:
-            parts.append(int(m.group(2)))
-    return parts
-
-
-def _nest(parts: list[str | int], value: float, base) -> dict:
-    """The YAML mapping a scenario file would hold to set ``parts`` to ``value``."""
-    head, rest = parts[0], parts[1:]
-    current = getattr(base, head, None)  # None: an unknown key, which the schema names
-    if rest and isinstance(rest[0], int) and isinstance(current, list):
-        items = [float(v) for v in current]
-        if rest[0] >= len(items):
-            raise ScenarioError(f"'{head}[{rest[0]}]': the list has {len(items)} items")
-        items[rest[0]] = value
-        return {head: items}
-    return {head: _nest(rest, value, current) if rest else value}
-
-
-def check_key(key: str, base: Scenario) -> list[str | int]:
-    """Parse a varied key and check it names a number of the scenario (not a flag or name)."""
-    parts = parse_key(key)
-    try:
-        _check_against_schema(Scenario, _nest(parts, 0.0, base), "")
-    except ScenarioError as exc:
-        raise CampaignError(f"vary key '{key}': {exc}") from None
-    hint = Scenario
-    for p in parts:
-        if isinstance(p, int):
-            (hint,) = typing.get_args(hint)
-        else:
-            hint = typing.get_type_hints(hint)[p]
-    if hint is not float:
-        raise CampaignError(f"vary key '{key}': not a number field of the scenario ({hint})")
-    return parts
-
-
-def apply_values(base: Scenario, values: dict[str, float], name: str) -> Scenario:
-    """A copy of ``base`` with each dotted key set, renamed ``name``, validated.
-
-    Raises ScenarioError (from :meth:`Scenario.validate`, naming the key) for a sample the
-    scenario rules reject, e.g. a wall angle outside [-45, 45] deg.
-    """
-    scenario = copy.deepcopy(base)
-    scenario.name = name
-    for key, value in values.items():
-        *parents, last = parse_key(key)
-        target = scenario
-        for p in parents:
-            target = target[p] if isinstance(p, int) else getattr(target, p)
-        if isinstance(last, int):
-            target[last] = float(value)
-        else:
-            setattr(target, last, float(value))
-    scenario.validate()
-    return scenario
-
-
-def scenario_yaml(scenario: Scenario) -> str:
-    """The whole scenario as a YAML scenario file, loadable by ``load_scenario``."""
-    return yaml.safe_dump(dataclasses.asdict(scenario), sort_keys=False, width=88)
-
-
 def parse_distribution(key: str, data) -> Distribution:
     """``{uniform: [lo, hi]}``, ``{loguniform: [lo, hi]}`` or ``{normal: [mu, sigma], min, max}``.
 
@@ -227,11 +154,8 @@ _TOP = {
 }
 
 
-def parse_campaign_spec(data, origin: str = "<spec>", samples: int | None = None) -> CampaignSpec:
-    """A :class:`CampaignSpec` from YAML data, every key and value checked.
-
-    ``samples`` overrides the spec's (``--samples``). Raises CampaignError naming the key.
-    """
+def _check_top(data, origin: str, samples: int | None) -> None:
+    """Unknown, missing and mistyped top-level keys."""
     if not isinstance(data, dict):
         raise CampaignError(f"{origin}: expected a mapping, got {type(data).__name__}")
     for key in data:
@@ -249,9 +173,10 @@ def parse_campaign_spec(data, origin: str = "<spec>", samples: int | None = None
     except ScenarioError as exc:
         message = str(exc).replace("scenario key", "campaign key")
         raise CampaignError(f"{origin}: {message}") from None
-    fields = {k: v for k, v in data.items() if k != "vary"}
-    if samples is not None:
-        fields["samples"] = samples
+
+
+def _check_values(fields: dict, origin: str) -> None:
+    """Values the types alone do not rule out."""
     if fields["samples"] <= 0:
         raise CampaignError(f"{origin}: samples = {fields['samples']} must be > 0")
     if fields.get("sampler", "random") not in SAMPLERS:
@@ -262,6 +187,18 @@ def parse_campaign_spec(data, origin: str = "<spec>", samples: int | None = None
         raise CampaignError(f"{origin}: duration_s = {fields['duration_s']} must be > 0")
     if fields.get("worst_cases", 0) < 0:
         raise CampaignError(f"{origin}: worst_cases = {fields['worst_cases']} must be >= 0")
+
+
+def parse_campaign_spec(data, origin: str = "<spec>", samples: int | None = None) -> CampaignSpec:
+    """A :class:`CampaignSpec` from YAML data, every key and value checked.
+
+    ``samples`` overrides the spec's (``--samples``). Raises CampaignError naming the key.
+    """
+    _check_top(data, origin, samples)
+    fields = {k: v for k, v in data.items() if k != "vary"}
+    if samples is not None:
+        fields["samples"] = samples
+    _check_values(fields, origin)
     try:
         fields["controllers"] = tuple(resolve_controllers(fields["controllers"] or None))
         spec = CampaignSpec(**fields)
@@ -301,11 +238,7 @@ __all__ = [
     "SAMPLERS",
     "CampaignSpec",
     "Distribution",
-    "apply_values",
-    "check_key",
     "load_campaign_spec",
     "parse_campaign_spec",
     "parse_distribution",
-    "parse_key",
-    "scenario_yaml",
 ]
