@@ -342,3 +342,18 @@ def _rows_in(path):
     import pyarrow.parquet as pq
 
     return pq.read_table(path).to_pylist()
+
+
+def test_a_sample_the_scenario_rules_reject_is_an_error_row_naming_the_key():
+    from fallctl.app.campaign import plan_runs
+
+    spec = spec_with(samples=16, vary={"wall.angle_deg": {"uniform": [30, 60]}})
+    samples, runs, invalid = plan_runs(spec)
+    steep = {s["sample"] for s in samples if s["wall.angle_deg"] > 45}
+    assert steep and len(steep) < 16
+    assert {r["sample"] for r in invalid} == steep and len(invalid) == 2 * len(steep)
+    for r in invalid:
+        assert r["status"] == "error" and "wall.angle_deg" in r["error"]
+        assert "outside [-45, 45] deg" in r["error"]
+    assert len(runs) == 2 * (16 - len(steep))
+    assert all(r.scenario.wall.angle_deg <= 45 for r in runs)
