@@ -100,6 +100,7 @@ def _add_adaptive(builder, scene, scenario, x0, command_input, handles, with_pla
             q_init,
             scenario.control_period_s,
             with_planner=with_planner,
+            config=scenario.controller_config(),
             standard_gains=(K0, B0),
         ),
     )

@@ -21,9 +21,10 @@ def AddPlanner(
     contact (``contacts.active``); ``launched_port``: ``impact.launched``. Returns the
     systems and the shared :class:`ReducedModelPlanner`; the LMPC system's outputs
     (``planner.com_ref``, ``planner.status``, ``planner.shares``) are for the caller to
-    connect.
+    connect. ``config``: default ``scenario.planner_config()``, whose LMPC period is
+    ``scenario.mpc_period_s`` and whose rest speed is ``scenario.rest_speed_mps``.
     """
-    config = config or PlannerConfig(v_stop=scenario.rest_speed_mps)
+    config = config or scenario.planner_config()
     planner = ReducedModelPlanner(scene.robot, config)
     polytopes = builder.AddNamedSystem(
         "planner_polytopes", PolytopeSystem(planner, scene.surfaces, scenario.contact.mu)

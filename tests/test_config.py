@@ -1,9 +1,15 @@
-"""Scenario dataclasses and their YAML loading."""
+"""Scenario dataclasses, their YAML loading, the derived stage settings and every rule."""
+
+import dataclasses
+import math
 
 import pytest
 
-from fallctl.config import Scenario, load_scenario
+from fallctl.config import DERIVED_KEYS, PushConfig, Scenario, load_scenario
+from fallctl.config.rules import non_finite_numbers
 from fallctl.errors import ScenarioError
+from fallctl.maths.fdqp.distribution import FdqpConfig
+from fallctl.maths.lmpc.config import LmpcConfig
 
 
 def test_defaults_are_the_papers():
@@ -13,6 +19,7 @@ def test_defaults_are_the_papers():
     assert s.control_period_s == 0.005 and s.mpc_period_s == 0.015
     assert s.plant.time_step_s == 0.001 and s.plant.discrete_contact_approximation == "sap"
     assert s.rest_speed_mps == 0.01
+    assert s.lmpc_config().N == 15 and s.lmpc_config().T == 0.015
 
 
 def test_yaml_overrides_keep_other_defaults(tmp_path):
@@ -26,19 +33,172 @@ def test_yaml_overrides_keep_other_defaults(tmp_path):
     assert s2.contact.mu == 1.0 and s2.wall.angle_deg == 20.0
 
 
+def test_every_stage_is_set_from_yaml():
+    s = load_scenario(
+        text=(
+            "fdqp: {solver: clarabel, k_ref: 5, gravity_pair: [lf, rf]}\n"
+            "lmpc: {N: 10, w_u: 1e-3}\n"
+            "wbqp: {w_com: 3, max_iter: 100}\n"
+            "planner: {polytope_method: cdd, lmpc_mode: threads}\n"
+            "controller: {w_posture_rest: 20}\n"
+        )
+    )
+    planner, controller = s.planner_config(), s.controller_config()
+    assert planner.fdqp == FdqpConfig(solver="clarabel", k_ref=5.0, gravity_pair=("lf", "rf"))
+    assert isinstance(planner.fdqp.k_ref, float) and planner.fdqp.gravity_pair == ("lf", "rf")
+    assert planner.lmpc.N == 10 and planner.lmpc.w_u == 1e-3 and planner.lmpc.w_p == 1e2
+    assert planner.polytope_method == "cdd" and planner.lmpc_mode == "threads"
+    assert controller.wbqp.w_com == 3.0 and controller.wbqp.max_iter == 100
+    assert controller.w_posture_rest == 20.0 and controller.w_com == 10.0
+    # Untouched fields keep their defaults.
+    assert s.wbqp.w_gain == 1.0 and s.fdqp.momentum_pair == ("rh", "lh")
+
+
+def test_periods_and_rest_speed_have_one_source():
+    s = load_scenario(
+        text="mpc_period_s: 0.03\nrest_speed_mps: 0.02\nplant: {time_step_s: 0.0005}\n"
+    )
+    assert s.lmpc_config().T == 0.03 and s.planner_config().lmpc.T == 0.03
+    assert s.wbqp_config().servo_dt == 0.0005
+    assert s.controller_config().wbqp.servo_dt == 0.0005
+    assert s.planner_config().v_stop == 0.02 and s.controller_config().v_stop == 0.02
+    # The stored copies are never read: they stay at their defaults.
+    assert s.lmpc.T == LmpcConfig().T
+
+
+def test_the_diagram_passes_the_scenario_values_down():
+    from fallctl.diagrams.wall_fall import MakeFallDiagram
+
+    s = load_scenario(text="mpc_period_s: 0.03\nrest_speed_mps: 0.02\nlmpc: {N: 12}\n")
+    fall = MakeFallDiagram(s, "adaptive-mpc")
+    planner, wbc = fall.extras["planner"], fall.extras["controller"]
+    assert planner.config.lmpc.T == 0.03 and planner.config.lmpc.N == 12
+    assert planner.config.v_stop == 0.02 and wbc.config.v_stop == 0.02
+    assert wbc.qp.config.servo_dt == s.plant.time_step_s
+
+
+@pytest.mark.parametrize("key", sorted(DERIVED_KEYS))
+def test_derived_keys_are_refused_in_yaml(key):
+    section, name = key.split(".")
+    with pytest.raises(ScenarioError, match=rf"'{key}' is derived from '{DERIVED_KEYS[key]}'"):
+        load_scenario(text=f"{section}: {{{name}: 1}}")
+
+
+def test_derived_copies_set_in_python_are_refused():
+    s = dataclasses.replace(Scenario(), lmpc=LmpcConfig(T=0.03))
+    with pytest.raises(ScenarioError, match=r"lmpc.T is derived from mpc_period_s"):
+        s.validate()
+    s = Scenario()
+    s.planner = dataclasses.replace(s.planner, fdqp=FdqpConfig(k_ref=3.0))
+    with pytest.raises(ScenarioError, match=r"planner.fdqp is derived from fdqp"):
+        s.validate()
+
+
+# Typed here, independently of fallctl.config.rules, so that a key dropped from a rule
+# breaks a case.
+POSITIVE = [
+    "duration_s",
+    "control_period_s",
+    "mpc_period_s",
+    "rest_speed_mps",
+    "plant.time_step_s",
+    "contact.mu",
+    "contact.point_stiffness_N_per_m",
+    "contact.pad_stiffness_N_per_m",
+    "contact.environment_stiffness_N_per_m",
+    "contact.relaxation_time_s",
+    "push.duration_s",
+    "wall.width_m",
+    "wall.height_m",
+    "wall.thickness_m",
+    "pd.saturation_error_rad",
+    "pd.damping_ratio",
+    "pd.low_saturation_error_rad",
+]
+NON_NEGATIVE = ["push.force_N", "push.start_s", "contact.dissipation_s_per_m"]
+
+
+def _yaml(key: str, value: str) -> str:
+    *sections, name = key.split(".")
+    text = f"{name}: {value}"
+    for section in reversed(sections):
+        text = f"{section}: {{{text}}}"
+    return text
+
+
+@pytest.mark.parametrize("key", POSITIVE)
+def test_positive_keys(key):
+    with pytest.raises(ScenarioError, match=rf"{key} = 0.0 must be > 0"):
+        load_scenario(text=_yaml(key, "0"))
+
+
+@pytest.mark.parametrize("key", NON_NEGATIVE)
+def test_non_negative_keys(key):
+    with pytest.raises(ScenarioError, match=rf"{key} = -1.0 must be >= 0"):
+        load_scenario(text=_yaml(key, "-1"))
+    load_scenario(text=_yaml(key, "0"))  # zero is allowed
+
+
+@pytest.mark.parametrize(
+    "key, value",
+    [
+        ("push.force_N", ".nan"),
+        ("duration_s", ".inf"),
+        ("wall.angle_deg", "-.inf"),
+        ("contact.mu", "nan"),
+        ("push.duration_s", "1e999"),
+        ("fdqp.k_ref", ".nan"),
+        ("lmpc.w_u", ".inf"),
+        ("wbqp.com_kp", ".nan"),
+        ("planner.max_condition", ".inf"),
+        ("controller.w_com", ".nan"),
+    ],
+)
+def test_non_finite_numbers_are_named(key, value):
+    with pytest.raises(ScenarioError, match=rf"{key} = -?(nan|inf) must be finite"):
+        load_scenario(text=_yaml(key, value))
+
+
+def test_non_finite_list_items_are_named():
+    with pytest.raises(ScenarioError, match=r"push.point_m\[1\] = nan must be finite"):
+        load_scenario(text="push: {point_m: [0.0, .nan, 0.2]}")
+    # The walk is generic: a Scenario built in Python is checked the same way.
+    s = Scenario(push=PushConfig(direction=[1.0, 0.0, math.inf]))
+    with pytest.raises(ScenarioError, match=r"push.direction\[2\] = inf must be finite"):
+        s.validate()
+
+
+def test_non_finite_walk_covers_nesting():
+    found = non_finite_numbers(Scenario(push=PushConfig(force_N=math.nan, point_m=[0, math.inf])))
+    assert [k for k, _ in found] == ["push.force_N", "push.point_m[1]"]
+    assert non_finite_numbers(Scenario()) == []
+
+
 @pytest.mark.parametrize(
     "text, match",
     [
         ("push: {forse_N: 3}", r"unknown scenario key 'push.forse_N'.*force_N"),
         ("walls: {angle_deg: 3}", r"unknown scenario key 'walls'"),
+        ("lmpc: {horizon: 3}", r"unknown scenario key 'lmpc.horizon'.*w_p"),
         ("push: {force_N: strong}", r"'push.force_N': expected a number, got 'strong'"),
         ("wall: {enabled: 1}", r"'wall.enabled': expected true/false"),
+        ("name: 3", r"'name': expected a string"),
+        ("lmpc: {N: 1.5}", r"'lmpc.N': expected an integer"),
+        ("push: {direction: 1}", r"'push.direction': expected a list"),
+        ("fdqp: {gravity_pair: [lf]}", r"'fdqp.gravity_pair': expected 2 items"),
+        ("fdqp: {gravity_pair: [lf, xx]}", r"scenario key 'fdqp': FdqpConfig: balance pair"),
+        ("lmpc: {w_p: -1}", r"scenario key 'lmpc': LmpcConfig.w_p = -1.0 must be > 0"),
         ("push: {direction: [1, 0]}", r"push.direction must be 3 finite numbers"),
+        ("push: {point_m: [1, 0, 0, 0]}", r"push.point_m must be 3 finite numbers"),
+        ("push: {direction: [0, 0, 0]}", r"push.direction = \[0.0, 0.0, 0.0\] is zero"),
         ("push: {direction: [1, x, 0]}", r"'push.direction\[1\]': expected a number"),
         ("duration_s: -1", r"duration_s = -1.0 must be > 0"),
-        ("contact: {mu: 0}", r"contact.mu = 0.0 must be > 0"),
+        ("wall: {angle_deg: 50}", r"wall.angle_deg = 50.0 outside \[-45, 45\] deg"),
+        ("wall: {angle_deg: -46}", r"wall.angle_deg = -46.0 outside"),
         ("control_period_s: 0.0042", r"control_period_s = 0.0042 is not a multiple"),
+        ("mpc_period_s: 0.0155", r"mpc_period_s = 0.0155 is not a multiple"),
         ("plant: {discrete_contact_approximation: fast}", r"'fast' is not one of"),
+        ("push: 3", r"push: expected a mapping"),
         ("[1, 2]", r"expected a mapping"),
         ("push: {force_N: [1}", r"not valid YAML"),
     ],
@@ -48,6 +208,18 @@ def test_bad_scenarios_named(text, match):
         load_scenario(text=text)
 
 
+def test_limits_are_inclusive():
+    s = load_scenario(text="wall: {angle_deg: -45}\npush: {force_N: 0, start_s: 0}")
+    assert s.wall.angle_deg == -45.0 and s.push.force_N == 0.0
+
+
 def test_missing_scenario_file(tmp_path):
     with pytest.raises(ScenarioError, match="does not exist"):
         load_scenario(tmp_path / "nope.yaml")
+
+
+def test_every_scenario_file_loads():
+    from fallctl.app.scenario_files import available_scenarios
+
+    for name, path in available_scenarios().items():
+        assert load_scenario(path).name == name

@@ -98,8 +98,8 @@ def test_beyond_the_horizon_holds_the_final_position(plan):
 
 
 def test_stop_criterion():
-    assert com_stopped([0.005, 0.0, -0.008])  # 9.4 mm/s
-    assert not com_stopped([0.006, 0.0, -0.008])  # 10 mm/s
+    assert com_stopped([0.005, 0.0, -0.008], v_stop=0.01)  # 9.4 mm/s
+    assert not com_stopped([0.006, 0.0, -0.008], v_stop=0.01)  # 10 mm/s
     assert com_stopped([0.02, 0.0, 0.0], v_stop=0.03)
 
 

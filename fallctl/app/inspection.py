@@ -52,7 +52,7 @@ def inspect_fall(scenario: Scenario, at: str | float = "impact", limbs=LIMB_NAME
     """The planner's quantities at ``at`` as a JSON-ready dict (see the module docstring)."""
     fall, snap = state_at(scenario, at)
     robot = fall.scene.robot
-    planner = ReducedModelPlanner(robot)
+    planner = ReducedModelPlanner(robot, scenario.planner_config())
     surfaces = nearest_surfaces(snap, fall.scene.surfaces, limbs)
     step = planner.plan(snap, limbs, surfaces, scenario.contact.mu)
     return _dump(step, snap, robot, surfaces, scenario.contact.mu)

@@ -17,9 +17,17 @@ from fallctl.errors import ScenarioError
 from fallctl.maths.lmpc.preview import PreviewShapeError
 from fallctl.model.world import GRAVITY_W
 
-__all__ = ["CoMTrajectory", "com_stopped", "recombine", "recombine_positions"]
+__all__ = [
+    "PAPER_REST_SPEED_MPS",
+    "CoMTrajectory",
+    "com_stopped",
+    "recombine",
+    "recombine_positions",
+]
 
-"""Default gravity vector g [m/s^2] (world z up)."""
+# The stopping criterion of section VI: the robot is at rest below 1 cm/s of CoM speed.
+# Scenario.rest_speed_mps takes it as its default and passes it to every stage.
+PAPER_REST_SPEED_MPS = 0.01
 
 
 @dataclass(frozen=True)
@@ -165,7 +173,7 @@ def recombine_positions(s0, virtual_positions: Sequence[np.ndarray]) -> np.ndarr
     return s0 + np.sum([np.asarray(p, dtype=float) - s0 for p in virtual_positions], axis=0)
 
 
-def com_stopped(sdot, v_stop: float = 0.01) -> bool:
+def com_stopped(sdot, v_stop: float) -> bool:
     """Stopping criterion of sec. VI: ``|sdot| < v_stop``.
 
     Parameters
@@ -173,6 +181,7 @@ def com_stopped(sdot, v_stop: float = 0.01) -> bool:
     sdot : array_like
         (3,) CoM velocity [m/s].
     v_stop : float
-        Threshold [m/s] (paper: 0.01).
+        Threshold [m/s] (paper: :data:`PAPER_REST_SPEED_MPS`, 1 cm/s); no default, so
+        that every caller passes the scenario's ``rest_speed_mps``.
     """
     return bool(np.linalg.norm(np.asarray(sdot, dtype=float)) < v_stop)

@@ -1,0 +1,170 @@
+"""The rules :meth:`Scenario.validate` applies, one function each, every message naming its key.
+
+YAML types alone let through values that would fail mid-run or silently do nothing: a
+``push: {force_N: .nan}`` used to start the simulation and stop it at the first push step.
+Each rule below raises :class:`~fallctl.errors.ScenarioError` with the scenario's name
+and the dotted key at fault.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+from fallctl.errors import ScenarioError
+
+# Stage-config fields that the Scenario fills in from its one source of each value
+# (dotted key of the copy -> dotted key of the source). Setting a copy is an error.
+DERIVED_KEYS = {
+    "lmpc.T": "mpc_period_s",
+    "wbqp.servo_dt": "plant.time_step_s",
+    "planner.v_stop": "rest_speed_mps",
+    "planner.fdqp": "fdqp",
+    "planner.lmpc": "lmpc",
+    "controller.v_stop": "rest_speed_mps",
+    "controller.wbqp": "wbqp",
+}
+
+# Keys whose value must be > 0 (durations [s], periods [s], speeds [m/s], stiffnesses
+# [N/m], the friction coefficient, the wall's size [m], the PD rules' errors [rad]).
+POSITIVE_KEYS = (
+    "duration_s",
+    "control_period_s",
+    "mpc_period_s",
+    "rest_speed_mps",
+    "plant.time_step_s",
+    "contact.mu",
+    "contact.point_stiffness_N_per_m",
+    "contact.pad_stiffness_N_per_m",
+    "contact.environment_stiffness_N_per_m",
+    "contact.relaxation_time_s",
+    "push.duration_s",
+    "wall.width_m",
+    "wall.height_m",
+    "wall.thickness_m",
+    "pd.saturation_error_rad",
+    "pd.damping_ratio",
+    "pd.low_saturation_error_rad",
+)
+# Keys whose value must be >= 0.
+NON_NEGATIVE_KEYS = ("push.force_N", "push.start_s", "contact.dissipation_s_per_m")
+VECTOR_KEYS = ("push.direction", "push.point_m")
+PERIOD_KEYS = ("control_period_s", "mpc_period_s")
+CONTACT_APPROXIMATIONS = ("sap", "lagged", "similar", "tamsi")
+MAX_WALL_ANGLE_DEG = 45.0
+
+
+def value_at(obj, key: str):
+    """The value of dotted ``key`` (``push.force_N``) in a nested dataclass."""
+    for part in key.split("."):
+        obj = getattr(obj, part)
+    return obj
+
+
+def non_finite_numbers(value, where: str = "") -> list[tuple[str, float]]:
+    """(dotted key, value) of every NaN or infinite float in a dataclass tree.
+
+    Walks dataclass fields, lists and tuples generically, so that a field added to any
+    config is covered without a rule of its own; list items are keyed ``key[i]``.
+    """
+    if dataclasses.is_dataclass(value):
+        found = []
+        for f in dataclasses.fields(value):
+            key = f"{where}.{f.name}" if where else f.name
+            found += non_finite_numbers(getattr(value, f.name), key)
+        return found
+    if isinstance(value, (list, tuple)):
+        return [hit for i, v in enumerate(value) for hit in non_finite_numbers(v, f"{where}[{i}]")]
+    if isinstance(value, float) and not math.isfinite(value):
+        return [(where, value)]
+    return []
+
+
+def _fail(scenario, message: str) -> None:
+    raise ScenarioError(f"scenario '{scenario.name}': {message}")
+
+
+def check_finite(scenario) -> None:
+    """Every number of the scenario, at any depth, is finite."""
+    bad = non_finite_numbers(scenario)
+    if bad:
+        _fail(scenario, ", ".join(f"{k} = {v}" for k, v in bad) + " must be finite")
+
+
+def check_signs(scenario) -> None:
+    """The keys of POSITIVE_KEYS are > 0, those of NON_NEGATIVE_KEYS >= 0."""
+    for key in POSITIVE_KEYS:
+        if not value_at(scenario, key) > 0:
+            _fail(scenario, f"{key} = {value_at(scenario, key)} must be > 0")
+    for key in NON_NEGATIVE_KEYS:
+        if not value_at(scenario, key) >= 0:
+            _fail(scenario, f"{key} = {value_at(scenario, key)} must be >= 0")
+
+
+def check_push_vectors(scenario) -> None:
+    """The push's direction and point are 3 numbers, the direction not zero."""
+    for key in VECTOR_KEYS:
+        if len(value_at(scenario, key)) != 3:
+            _fail(scenario, f"{key} must be 3 finite numbers, got {value_at(scenario, key)}")
+    if math.hypot(*scenario.push.direction) < 1e-9:
+        _fail(scenario, f"push.direction = {scenario.push.direction} is zero")
+
+
+def check_wall(scenario) -> None:
+    """The wall's inclination from vertical is within +-45 deg."""
+    if abs(scenario.wall.angle_deg) > MAX_WALL_ANGLE_DEG:
+        _fail(
+            scenario,
+            f"wall.angle_deg = {scenario.wall.angle_deg} outside "
+            f"[-{MAX_WALL_ANGLE_DEG:g}, {MAX_WALL_ANGLE_DEG:g}] deg",
+        )
+
+
+def check_periods(scenario) -> None:
+    """The control and planning periods are whole numbers of plant steps."""
+    step = scenario.plant.time_step_s
+    for key in PERIOD_KEYS:
+        ratio = value_at(scenario, key) / step
+        if abs(ratio - round(ratio)) > 1e-6:
+            _fail(
+                scenario,
+                f"{key} = {value_at(scenario, key)} is not a multiple of "
+                f"plant.time_step_s = {step}",
+            )
+
+
+def check_plant(scenario) -> None:
+    """The discrete contact solver is one MultibodyPlant knows."""
+    approximation = scenario.plant.discrete_contact_approximation
+    if approximation not in CONTACT_APPROXIMATIONS:
+        _fail(
+            scenario,
+            f"plant.discrete_contact_approximation '{approximation}' is not one of "
+            + ", ".join(CONTACT_APPROXIMATIONS),
+        )
+
+
+def check_derived_untouched(scenario) -> None:
+    """No derived copy (DERIVED_KEYS) differs from its default: it would not be read."""
+    for key, source in DERIVED_KEYS.items():
+        section, name = key.split(".")
+        default = getattr(type(getattr(scenario, section))(), name)
+        if getattr(getattr(scenario, section), name) != default:
+            _fail(scenario, f"{key} is derived from {source}: set {source} instead")
+
+
+RULES = (
+    check_finite,
+    check_signs,
+    check_push_vectors,
+    check_wall,
+    check_periods,
+    check_plant,
+    check_derived_untouched,
+)
+
+
+def check_scenario(scenario) -> None:
+    """Apply every rule of RULES, in order (finite numbers first)."""
+    for rule in RULES:
+        rule(scenario)
