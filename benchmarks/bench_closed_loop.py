@@ -10,10 +10,9 @@ import argparse
 import logging
 import time
 
-from fallctl.diagrams.controllers import CONTROLLERS
-
 from fallctl.app.simulate import run_fall
 from fallctl.config import load_scenario
+from fallctl.diagrams.controllers import CONTROLLERS
 
 
 def main():

@@ -9,10 +9,9 @@ import copy
 import pickle
 from pathlib import Path
 
-from fallctl.diagrams.wall_fall import MakeFallDiagram
-from pydrake.systems.analysis import Simulator
-
 from fallctl.config import load_scenario
+from fallctl.diagrams.stepping import impact_launched, simulate_fall
+from fallctl.diagrams.wall_fall import MakeFallDiagram
 from fallctl.systems.planner_stages import LmpcSystem
 
 CACHE = Path(__file__).resolve().parent / ".recorded_wall_fall.pkl"
@@ -20,7 +19,6 @@ CACHE = Path(__file__).resolve().parent / ".recorded_wall_fall.pkl"
 
 def record(path: Path = CACHE, duration: float = 2.0) -> dict:
     fall = MakeFallDiagram(load_scenario(), "adaptive-mpc")
-    context = fall.create_context()
     wbc = fall.extras["controller"]
     qp_calls = []
     solve = wbc.qp.solve
@@ -31,21 +29,22 @@ def record(path: Path = CACHE, duration: float = 2.0) -> dict:
 
     wbc.qp.solve = recording_solve
     dynamics = fall.extras["dynamics"]
-    impact = fall.extras["impact"]
-    simulator = Simulator(fall.diagram, context)
-    snapshots, t = [], 0.0
-    while t < duration:
-        t += fall.scenario.mpc_period_s
-        simulator.AdvanceTo(t)
-        ic = impact.GetMyContextFromRoot(context)
+    snapshots = []
+
+    def record_planner_state(context):
         planner = LmpcSystem.planner_state(fall.extras["lmpc"].GetMyContextFromRoot(context))
         # The states the planner really plans from: launched, not stopped yet.
-        if impact.GetOutputPort("impact.launched").Eval(ic)[0] > 0.5 and not planner.stopped:
-            active = impact.GetOutputPort("contacts.active").Eval(ic)
+        if impact_launched(fall, context) and not planner.stopped:
+            impact = fall.extras["impact"]
+            active = impact.GetOutputPort("contacts.active").Eval(
+                impact.GetMyContextFromRoot(context)
+            )
             snap = dynamics.GetOutputPort("dynamics.snapshot").Eval(
                 dynamics.GetMyContextFromRoot(context)
             )
             snapshots.append((snap, active.copy()))
+
+    simulate_fall(fall, duration, fall.scenario.mpc_period_s, on_step=record_planner_state)
     qp = wbc.qp
     data = {
         "snapshots": snapshots,

@@ -10,8 +10,8 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-from fallctl.diagrams.planning import AddPlanner
 
+from fallctl.diagrams.planning import AddPlanner
 from fallctl.maths.controller import PHASES
 from fallctl.systems.pd import PdController, stiff_pd_gains
 from fallctl.systems.planner_stages import LmpcSystem

@@ -11,12 +11,12 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from fallctl.diagrams.controllers import CONTROLLERS, add_controller
 from pydrake.geometry import Meshcat, MeshcatVisualizer, MeshcatVisualizerParams, Role
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
 
 from fallctl.config import Scenario
+from fallctl.diagrams.controllers import CONTROLLERS, add_controller
 from fallctl.errors import ScenarioError
 from fallctl.model.hrp4_class import ROBOT
 from fallctl.plant.scene import Scene, add_scene, initial_state

@@ -25,30 +25,13 @@ def pytest_configure(config):
 def wall_impact():
     """(robot index, dynamics snapshot, surfaces) at the instant the impact is predicted
     in the paper's wall fall (adaptive-mpc diagram, stopped at launch)."""
+    from fallctl.diagrams.stepping import plant_snapshot, simulate_fall
     from fallctl.diagrams.wall_fall import MakeFallDiagram
-    from pydrake.systems.analysis import Simulator
-
-    from fallctl.plant.dynamics import PlantDynamics
 
     fall = MakeFallDiagram(load_scenario(), "adaptive-mpc")
-    context = fall.create_context()
-    simulator = Simulator(fall.diagram, context)
-    impact = fall.extras["impact"]
-    t = 0.0
-    while t < 1.0:
-        t += 0.005
-        simulator.AdvanceTo(t)
-        if (
-            impact.GetOutputPort("impact.launched").Eval(impact.GetMyContextFromRoot(context))[0]
-            > 0.5
-        ):
-            break
-    plant = fall.scene.plant
-    pc = plant.GetMyContextFromRoot(context)
-    snap = PlantDynamics(plant, fall.scene.robot).snapshot(
-        plant.GetPositions(pc), plant.GetVelocities(pc), context.get_time()
-    )
-    return fall.scene.robot, snap, fall.scene.surfaces
+    run = simulate_fall(fall, 1.0, 0.005, until_impact=True)
+    assert run.impact_found
+    return fall.scene.robot, plant_snapshot(fall, run.context), fall.scene.surfaces
 
 
 @pytest.fixture(scope="session")

@@ -200,9 +200,8 @@ def robot_index():
 
 def test_robot_only_index_matches_the_scene(robot_index):
     """The comparison reads joint angles with the robot-only plant's q_index."""
-    from fallctl.diagrams.wall_fall import MakeFallDiagram
-
     from fallctl.config import load_scenario
+    from fallctl.diagrams.wall_fall import MakeFallDiagram
 
     scene_robot = MakeFallDiagram(load_scenario(), "pd").scene.robot
     np.testing.assert_array_equal(scene_robot.q_index, robot_index.q_index)

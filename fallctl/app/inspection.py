@@ -9,14 +9,13 @@ the limb MPCs (eq. 31-36) and the recombined CoM trajectory (eq. 37).
 from __future__ import annotations
 
 import numpy as np
-from pydrake.systems.analysis import Simulator
 
 from fallctl.config import Scenario
+from fallctl.diagrams.stepping import plant_snapshot, simulate_fall
 from fallctl.diagrams.wall_fall import MakeFallDiagram
 from fallctl.errors import ScenarioError
 from fallctl.maths.planner import PlanStep, ReducedModelPlanner, nearest_surfaces
 from fallctl.model.spec import LIMB_NAMES
-from fallctl.plant.dynamics import PlantDynamics
 
 
 def state_at(scenario: Scenario, at: str | float = "impact", step: float = 0.001):
@@ -24,28 +23,14 @@ def state_at(scenario: Scenario, at: str | float = "impact", step: float = 0.001
     if at != "impact" and not (isinstance(at, float) and at >= 0):
         raise ScenarioError(f"--at must be 'impact' or a time >= 0 [s], got {at!r}")
     fall = MakeFallDiagram(scenario, "adaptive-mpc")
-    context = fall.create_context()
-    simulator = Simulator(fall.diagram, context)
-    impact = fall.extras["impact"]
-    impact_context = impact.GetMyContextFromRoot(context)
-    end = scenario.duration_s if at == "impact" else float(at)
-    t = 0.0
-    while t < end - 1e-12:
-        t = min(t + step, end)
-        simulator.AdvanceTo(t)
-        if at == "impact" and impact.GetOutputPort("impact.launched").Eval(impact_context)[0]:
-            break
-    else:
-        if at == "impact":
-            raise ScenarioError(
-                f"scenario '{scenario.name}': no impact predicted within {scenario.duration_s} s"
-            )
-    plant = fall.scene.plant
-    pc = plant.GetMyContextFromRoot(context)
-    snap = PlantDynamics(plant, fall.scene.robot).snapshot(
-        plant.GetPositions(pc), plant.GetVelocities(pc), context.get_time()
-    )
-    return fall, snap
+    until_impact = at == "impact"
+    end = scenario.duration_s if until_impact else float(at)
+    run = simulate_fall(fall, end, step, until_impact=until_impact)
+    if until_impact and not run.impact_found:
+        raise ScenarioError(
+            f"scenario '{scenario.name}': no impact predicted within {scenario.duration_s} s"
+        )
+    return fall, plant_snapshot(fall, run.context)
 
 
 def inspect_fall(scenario: Scenario, at: str | float = "impact", limbs=LIMB_NAMES) -> dict:
