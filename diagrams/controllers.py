@@ -12,6 +12,7 @@ import dataclasses
 import numpy as np
 
 from fallctl.diagrams.planning import AddPlanner
+from fallctl.errors import ScenarioError
 from fallctl.maths.controller import PHASES
 from fallctl.systems.pd import PdController, stiff_pd_gains
 from fallctl.systems.planner_stages import LmpcSystem
@@ -205,9 +206,22 @@ CONTROLLERS = {
 }
 
 
+def check_controller(name: str) -> str:
+    """Return ``name`` if it is a key of CONTROLLERS, else raise ScenarioError listing them.
+
+    The one name check behind ``fallctl simulate --controller``, ``fallctl compare
+    --controllers`` and ``MakeFallDiagram``.
+    """
+    if name not in CONTROLLERS:
+        raise ScenarioError(
+            f"unknown controller '{name}'; valid controllers: {', '.join(CONTROLLERS)}"
+        )
+    return name
+
+
 def add_controller(name, builder, scene, scenario, x0, command_input, handles) -> dict:
     """Add controller ``name`` (a key of CONTROLLERS) and return its extras."""
-    return CONTROLLERS[name](builder, scene, scenario, x0, command_input, handles)
+    return CONTROLLERS[check_controller(name)](builder, scene, scenario, x0, command_input, handles)
 
 
-__all__ = ["CONTROLLERS", "add_controller"]
+__all__ = ["CONTROLLERS", "add_controller", "check_controller"]

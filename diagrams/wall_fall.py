@@ -16,8 +16,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
 
 from fallctl.config import Scenario
-from fallctl.diagrams.controllers import CONTROLLERS, add_controller
-from fallctl.errors import ScenarioError
+from fallctl.diagrams.controllers import add_controller, check_controller
 from fallctl.model.hrp4_class import ROBOT
 from fallctl.plant.scene import Scene, add_scene, initial_state
 from fallctl.systems.monitors import ComMonitor, ContactMonitor
@@ -94,10 +93,7 @@ def MakeFallDiagram(
     can be recorded. ``log_period_s``: logging period of the plant signals, default the
     plant step; controller signals are logged at the control period.
     """
-    if controller not in CONTROLLERS:
-        raise ScenarioError(
-            f"unknown controller '{controller}'; valid controllers: {', '.join(CONTROLLERS)}"
-        )
+    check_controller(controller)
     scenario.validate()
     builder = DiagramBuilder()
     scene = add_scene(builder, scenario, model_path)

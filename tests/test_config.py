@@ -223,3 +223,20 @@ def test_every_scenario_file_loads():
 
     for name, path in available_scenarios().items():
         assert load_scenario(path).name == name
+
+
+def test_one_controller_registry_behind_every_name_check():
+    from fallctl.app.scenario_files import resolve_controllers
+    from fallctl.diagrams.controllers import CONTROLLERS, check_controller
+    from fallctl.diagrams.wall_fall import MakeFallDiagram
+
+    assert list(CONTROLLERS) == ["pd", "low-pd", "adaptive-qp", "adaptive-mpc"]
+    assert resolve_controllers() == list(CONTROLLERS) and check_controller("pd") == "pd"
+    listed = r"unknown controller 'mpc'; valid controllers: pd, low-pd, adaptive-qp, adaptive-mpc"
+    for call in (
+        lambda: check_controller("mpc"),
+        lambda: resolve_controllers(["pd", "mpc"]),
+        lambda: MakeFallDiagram(Scenario(), "mpc"),
+    ):
+        with pytest.raises(ScenarioError, match=listed):
+            call()

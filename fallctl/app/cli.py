@@ -23,12 +23,9 @@ DEFAULT_OUT = Path("out") / "wall_fall"
 def _cmd_simulate(args) -> int:
     from fallctl.app.simulate import run_fall
     from fallctl.config import load_scenario
-    from fallctl.diagrams.controllers import CONTROLLERS
+    from fallctl.diagrams.controllers import check_controller
 
-    if args.controller not in CONTROLLERS:
-        raise FallctlError(
-            f"unknown controller '{args.controller}'; valid controllers: {', '.join(CONTROLLERS)}"
-        )
+    check_controller(args.controller)
     scenario = load_scenario(args.scenario, text=args.scenario_text)
     out = Path(args.out) if args.out else Path("out") / f"{scenario.name}_{args.controller}"
     result = run_fall(

@@ -66,15 +66,12 @@ def resolve_scenarios(
 
 def resolve_controllers(items: list[str] | None = None) -> list[str]:
     """Controller names, checked against ``CONTROLLERS`` (None or empty: all of them)."""
-    from fallctl.diagrams.controllers import CONTROLLERS
+    from fallctl.diagrams.controllers import CONTROLLERS, check_controller
 
     if not items:
         return list(CONTROLLERS)
     for item in items:
-        if item not in CONTROLLERS:
-            raise ScenarioError(
-                f"unknown controller '{item}'; valid controllers: {', '.join(CONTROLLERS)}"
-            )
+        check_controller(item)
     if len(set(items)) != len(items):
         raise ScenarioError(f"a controller is given twice: {', '.join(items)}")
     return list(items)
