@@ -20,13 +20,50 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fallctl.app.outputs import LogDict, impact_time, rest_time
 from fallctl.model.spec import LIMB_NAMES, STRIKE_GROUPS
+
+LogDict = dict[str, tuple[np.ndarray, np.ndarray]]
 
 # A strike of these groups means the fall was not caught by the limbs.
 FAILURE_GROUPS = ("trunk", "head")
 IMPULSE_WINDOW_S = 0.05
 STRIKE_THRESHOLD_N = 1.0
+
+
+def first_time(t: np.ndarray, mask: np.ndarray) -> float | None:
+    """The first time [s] where ``mask`` holds, None if never."""
+    idx = np.flatnonzero(mask)
+    return float(t[idx[0]]) if idx.size else None
+
+
+def rest_time(
+    t: np.ndarray, speed: np.ndarray, threshold: float, after: float | None
+) -> float | None:
+    """When the robot comes to rest.
+
+    The first time t_r >= ``after`` [s] from which ``speed`` [m/s] stays below
+    ``threshold`` to the end of the log; None if it never does (or ``after`` is None).
+    """
+    if after is None or t.size == 0:
+        return None
+    above = np.flatnonzero((speed >= threshold) | (t < after))
+    if above.size == 0:
+        return float(t[0])
+    last = above[-1]
+    return float(t[last + 1]) if last + 1 < t.size else None
+
+
+def impact_time(logs: LogDict) -> float | None:
+    """Impact time t_i [s]: first hand contact with the wall, else with the floor.
+
+    The hands' wall-touch flags are used if any hand ever touches the wall, else their
+    touch flags with any surface; None if no hand touches anything.
+    """
+    t, wall = logs["wall_touch"]
+    _, touch = logs["limb_touch"]
+    hands = [LIMB_NAMES.index("lh"), LIMB_NAMES.index("rh")]
+    hand_contact = wall if wall[:, hands].any() else touch
+    return first_time(t, hand_contact[:, hands].max(axis=1) > 0.5)
 
 
 def _limb_force_vectors(f: np.ndarray) -> np.ndarray:
@@ -148,7 +185,8 @@ class FallMetrics:
 
     Per-limb values are keyed by lh, rh, lf, rf, per-joint values by joint name, strikes
     by group. Impact-relative metrics are None when no hand ever touched a surface;
-    ``time_to_rest_s`` is None when the CoM speed never stays below the rest speed.
+    ``time_to_rest_s`` is None when the CoM speed never stays below the rest speed;
+    ``rest_time_s`` [s] is the absolute time it comes to rest (not a CSV column).
     """
 
     impact_time_s: float | None
@@ -163,6 +201,7 @@ class FallMetrics:
     strike_peak_N: dict[str, float]
     strikes: dict[str, bool]
     failure: bool
+    rest_time_s: float | None = None
 
     @property
     def peak_torque_ratio(self) -> float:
@@ -278,22 +317,26 @@ def compute_metrics(
         strike_peak_N=_keyed(STRIKE_GROUPS, strike_peak),
         strikes=struck,
         failure=any(struck[g] for g in FAILURE_GROUPS),
+        rest_time_s=rest,
     )
 
 
 __all__ = [
     "FAILURE_GROUPS",
     "FallMetrics",
+    "LogDict",
     "IMPULSE_WINDOW_S",
     "STRIKE_GROUPS",
     "STRIKE_THRESHOLD_N",
     "com_travel",
     "compute_metrics",
     "impact_time",
+    "first_time",
     "limb_impulse_vectors",
     "limb_impulses",
     "peak_limb_forces",
     "posture_error",
+    "rest_time",
     "saturation_times",
     "strike_peaks",
     "torque_ratio_peaks",

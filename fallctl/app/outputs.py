@@ -11,91 +11,54 @@ from pathlib import Path
 
 import numpy as np
 
+from fallctl.app.metrics import LogDict, compute_metrics
 from fallctl.model.hrp4_class import ROBOT
-from fallctl.model.spec import LIMB_NAMES, STRIKE_GROUPS
-
-LogDict = dict[str, tuple[np.ndarray, np.ndarray]]
-
-
-def first_time(t: np.ndarray, mask: np.ndarray) -> float | None:
-    """The first time [s] where ``mask`` holds, None if never."""
-    idx = np.flatnonzero(mask)
-    return float(t[idx[0]]) if idx.size else None
-
-
-def rest_time(
-    t: np.ndarray, speed: np.ndarray, threshold: float, after: float | None
-) -> float | None:
-    """When the robot comes to rest.
-
-    The first time t_r >= ``after`` [s] from which ``speed`` [m/s] stays below
-    ``threshold`` to the end of the log; None if it never does (or ``after`` is None).
-    """
-    if after is None or t.size == 0:
-        return None
-    above = np.flatnonzero((speed >= threshold) | (t < after))
-    if above.size == 0:
-        return float(t[0])
-    last = above[-1]
-    return float(t[last + 1]) if last + 1 < t.size else None
-
-
-def impact_time(logs: LogDict) -> float | None:
-    """Impact time t_i [s]: first hand contact with the wall, else with the floor.
-
-    The hands' wall-touch flags are used if any hand ever touches the wall, else their
-    touch flags with any surface; None if no hand touches anything.
-    """
-    t, wall = logs["wall_touch"]
-    _, touch = logs["limb_touch"]
-    hands = [LIMB_NAMES.index("lh"), LIMB_NAMES.index("rh")]
-    hand_contact = wall if wall[:, hands].any() else touch
-    return first_time(t, hand_contact[:, hands].max(axis=1) > 0.5)
+from fallctl.model.spec import LIMB_NAMES
 
 
 def summarize(
     logs: LogDict,
     *,
     tau_max: np.ndarray,
+    q_index: np.ndarray,
     joint_names,
-    rest_speed: float,
+    rest_speed_mps: float,
     controller: str,
     scenario: str,
 ) -> dict:
-    """The run's summary figures (see ``summary.json`` in the README)."""
+    """The run's summary figures (see ``summary.json`` in the README).
+
+    The figures a comparison also reports (impact, rest, peak forces and torque ratio,
+    final speed, strikes) are those of :func:`~fallctl.app.metrics.compute_metrics`, computed
+    once there; ``tau_max`` [N m], ``q_index`` and ``joint_names`` are the table's, in its
+    joint order, ``rest_speed_mps`` [m/s] the scenario's rest speed.
+    """
     t, wall = logs["wall_touch"]
-    _, forces = logs["limb_forces"]
     _, touch = logs["limb_touch"]
-    _, v_com = logs["com_velocity"]
-    _, strikes = logs["strike_forces"]
-    _, tau_cmd = logs["tau_commanded"]
-    speed = np.linalg.norm(v_com, axis=1)
+    m = compute_metrics(
+        logs,
+        tau_max=tau_max,
+        q_index=q_index,
+        joint_names=joint_names,
+        rest_speed_mps=rest_speed_mps,
+    )
     hands = [LIMB_NAMES.index("lh"), LIMB_NAMES.index("rh")]
     feet = [LIMB_NAMES.index("lf"), LIMB_NAMES.index("rf")]
-    impact = impact_time(logs)
-    rest = rest_time(t, speed, rest_speed, impact)
-    norms = np.linalg.norm(forces.reshape(len(t), 4, 3), axis=2)
-    ratio = np.abs(tau_cmd) / np.asarray(tau_max)
-    worst = np.unravel_index(np.argmax(ratio), ratio.shape) if ratio.size else (0, 0)
     return {
         "scenario": scenario,
         "controller": controller,
         "sim_time_s": float(t[-1]) if t.size else 0.0,
-        "impact_time_s": impact,
-        "time_to_rest_s": None if rest is None else rest - impact,
-        "rest_time_s": rest,
-        "peak_contact_force_N": {
-            limb: float(norms[:, i].max()) if t.size else 0.0 for i, limb in enumerate(LIMB_NAMES)
-        },
-        "peak_torque_ratio": float(ratio.max()) if ratio.size else 0.0,
-        "peak_torque_ratio_joint": joint_names[worst[1]] if ratio.size else None,
-        "final_com_speed_mps": float(speed[-1]) if t.size else None,
+        "impact_time_s": m.impact_time_s,
+        "time_to_rest_s": m.time_to_rest_s,
+        "rest_time_s": m.rest_time_s,
+        "peak_contact_force_N": m.peak_force_N,
+        "peak_torque_ratio": m.peak_torque_ratio,
+        "peak_torque_ratio_joint": m.peak_torque_joint,
+        "final_com_speed_mps": m.final_com_speed_mps,
         "both_hands_touched_wall": bool(t.size and (wall[:, hands].max(axis=0) > 0.5).all()),
         # The first sample precedes the first plant step: no contact results yet.
         "feet_on_ground_throughout": bool(t.size > 1 and (touch[1:, feet] > 0.5).all()),
-        "peak_strike_force_N": {
-            g: float(strikes[:, i].max()) if t.size else 0.0 for i, g in enumerate(STRIKE_GROUPS)
-        },
+        "peak_strike_force_N": m.strike_peak_N,
     }
 
 

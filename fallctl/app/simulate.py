@@ -172,8 +172,9 @@ def run_fall(
     summary = summarize(
         logs,
         tau_max=robot.tau_max,
+        q_index=robot.q_index,
         joint_names=robot.joint_names,
-        rest_speed=scenario.rest_speed_mps,
+        rest_speed_mps=scenario.rest_speed_mps,
         controller=controller,
         scenario=scenario.name,
     )
