@@ -1,10 +1,10 @@
 """The robot table: the one place that knows the HRP-4-class humanoid's joints and limbs.
 
-Every number comes from ``shared/models/hrp4_class_spec.md`` (sources [P] Kaneko et al.
-IROS 2011, [U] the LIRMM HRP-4 description's numbers, [C] the HRP-4C description, [pm]
-pymanoid). The model file in ``models/`` is generated from this table by
-:mod:`fallctl.model_builder`; controllers and planners read joint names, limbs, contact
-patches and poses from here and never spell a joint name themselves.
+Every number comes from published sources: [P] Kaneko et al. IROS 2011, [U] the LIRMM
+HRP-4 description's numbers, [C] the HRP-4C description, [pm] pymanoid. The model file
+in ``models/`` is generated from this table by :mod:`fallctl.model.urdf`; controllers and
+planners read joint names, limbs, contact patches and poses from here and never spell a
+joint name themselves.
 
 Frames: x forward, y left, z up; every link frame sits at its joint and is parallel to the
 waist frame in the zero pose (legs straight, arms hanging). Units: m, kg, rad, rad/s, N m.
@@ -42,23 +42,30 @@ SIDES = ("R", "L")
 
 _DEG = math.pi / 180.0
 
+# Segment geometry [m], right side, typed once: the joint origins below and the capsules
+# of the thigh, shank, upper arm and forearm (the strike geometries) both read them.
+HIP_TO_KNEE = (0.0, 0.01905, -0.358)
+KNEE_TO_ANKLE = 0.341151
+SHOULDER_TO_ELBOW = 0.283
+ELBOW_TO_WRIST = 0.234
+
 # Rows: joint type, axis, origin from the previous joint (right side) [m], lower, upper [deg],
 # max speed [rad/s], torque [N m], reflected rotor inertia [kg m^2]  ([U] and [C]).
 _LEG = (
     ("HIP_Y", "z", (0.0, -0.0875, 0.0), -45.0, 45.0, 5.08, 41.65, 0.0236),
     ("HIP_R", "x", (0.0, 0.0, 0.0), -25.0, 25.0, 2.83, 224.91, 0.0883),
     ("HIP_P", "y", (0.0, 0.0, 0.0), -77.0, 24.0, 5.52, 114.95, 0.0894),
-    ("KNEE_P", "y", (0.0, 0.01905, -0.358), 0.7, 124.7, 2.62, 242.76, 0.1595),
-    ("ANKLE_P", "y", (0.0, 0.0, -0.341151), -56.7, 15.3, 4.71, 163.41, 0.1226),
+    ("KNEE_P", "y", HIP_TO_KNEE, 0.7, 124.7, 2.62, 242.76, 0.1595),
+    ("ANKLE_P", "y", (0.0, 0.0, -KNEE_TO_ANKLE), -56.7, 15.3, 4.71, 163.41, 0.1226),
     ("ANKLE_R", "x", (0.0, 0.0, 0.0), -34.0, 34.0, 5.03, 42.07, 0.0190),
 )
 _ARM = (
     ("SHOULDER_P", "y", (-0.04, -0.17, 0.285), -147.0, 60.0, 2.96, 214.2, 1.55),
     ("SHOULDER_R", "x", (0.0, 0.0, 0.0), -89.0, 10.0, 2.05, 60.6, 0.156),
     ("SHOULDER_Y", "z", (0.0, 0.0, 0.0), -92.0, 92.0, 2.94, 63.82, 0.0163),
-    ("ELBOW_P", "y", (0.0, 0.0, -0.283), -123.0, 2.0, 2.65, 46.99, 0.225),
+    ("ELBOW_P", "y", (0.0, 0.0, -SHOULDER_TO_ELBOW), -123.0, 2.0, 2.65, 46.99, 0.225),
     ("WRIST_Y", "z", (0.0, 0.0, 0.0), -92.0, 92.0, 4.12, 12.4, 0.0276),
-    ("WRIST_P", "y", (0.0, 0.0, -0.234), -41.0, 41.0, 4.12, 12.4, 0.0276),
+    ("WRIST_P", "y", (0.0, 0.0, -ELBOW_TO_WRIST), -41.0, 41.0, 4.12, 12.4, 0.0276),
     ("WRIST_R", "x", (0.0, 0.0, 0.0), -92.0, 92.0, 4.12, 12.4, 0.0276),
 )
 # The spec gives no rotor inertia for the hand joints: 0.005 kg m^2 is assumed (small
@@ -129,33 +136,37 @@ def _capsule_along(a, b, radius: float, end_clearance: float, **kw) -> Shape:
     )
 
 
+def _joint(side: str, row, group: str, parent: str, child: str, mirror_origin=True) -> JointSpec:
+    """The JointSpec of one table row on ``side`` ("R", "L", or "" for the trunk and head).
+
+    Limits in degrees become radians, mirrored for the left side (x and z axes); the
+    origin is mirrored too unless ``mirror_origin`` is False (the hand joints sit on the
+    wrist's axis, y = 0, and are written unmirrored).
+    """
+    jtype, axis, origin, lo, hi, vmax, effort, rotor = row
+    lo, hi = _mirror_limits(side, axis, lo, hi)
+    name = f"{side}_{jtype}" if side else jtype
+    origin = _mirror(side, origin) if mirror_origin else tuple(origin)
+    return JointSpec(
+        name, group, parent, child, axis, origin, lo * _DEG, hi * _DEG, vmax, effort, rotor
+    )
+
+
 def _chain(side: str, rows, parent: str, group: str, links: dict, joints: list) -> None:
-    for jtype, axis, origin, lo, hi, vmax, effort, rotor in rows:
-        name = f"{side}_{jtype}"
-        lo, hi = _mirror_limits(side, axis, lo, hi)
-        child = f"{name}_LINK"
-        joints.append(
-            JointSpec(
-                name,
-                group,
-                parent,
-                child,
-                axis,
-                _mirror(side, origin),
-                lo * _DEG,
-                hi * _DEG,
-                vmax,
-                effort,
-                rotor,
-            )
-        )
-        links[child] = None
+    """Append a serial chain of joints from ``parent``; each joint's child is ``<name>_LINK``.
+
+    A child link not in ``links`` yet is reserved there (None) in chain order, for its
+    LinkSpec to fill in later.
+    """
+    for row in rows:
+        child = f"{side}_{row[0]}_LINK" if side else f"{row[0]}_LINK"
+        joints.append(_joint(side, row, group, parent, child))
+        links.setdefault(child, None)
         parent = child
 
 
 def _leg_links(side: str) -> list[LinkSpec]:
-    s = -1.0 if side == "R" else 1.0
-    knee = (0.0, -s * 0.01905, -0.358)
+    knee = _mirror(side, HIP_TO_KNEE)
     m_thigh, m_shank, m_foot = 2.065, 2.081, 0.723 + 0.578
     sole_z = -ANKLE_TO_SOLE
     cx = -ANKLE_TO_HEEL + FOOT_LENGTH / 2
@@ -203,7 +214,7 @@ def _leg_links(side: str) -> list[LinkSpec]:
             _scaled(m_shank, 2.211, (0.0197, 0.0200, 0.00143)),
             (
                 _capsule_along(
-                    (0, 0, 0), (0, 0, -0.341151), 0.05, 0.02, rgba=_WHITE, name=f"{side}_SHANK"
+                    (0, 0, 0), (0, 0, -KNEE_TO_ANKLE), 0.05, 0.02, rgba=_WHITE, name=f"{side}_SHANK"
                 ),
             ),
         ),
@@ -250,7 +261,12 @@ def _arm_links(side: str) -> list[LinkSpec]:
             _scaled(1.087, 1.201, (0.00625, 0.00626, 0.000625)),
             (
                 _capsule_along(
-                    (0, 0, 0), (0, 0, -0.283), 0.04, 0.005, rgba=_WHITE, name=f"{side}_UPPER_ARM"
+                    (0, 0, 0),
+                    (0, 0, -SHOULDER_TO_ELBOW),
+                    0.04,
+                    0.005,
+                    rgba=_WHITE,
+                    name=f"{side}_UPPER_ARM",
                 ),
             ),
         ),
@@ -261,7 +277,12 @@ def _arm_links(side: str) -> list[LinkSpec]:
             _scaled(0.659, 0.348, (0.00105, 0.00104, 0.000126)),
             (
                 _capsule_along(
-                    (0, 0, 0), (0, 0, -0.234), 0.035, 0.005, rgba=_WHITE, name=f"{side}_FOREARM"
+                    (0, 0, 0),
+                    (0, 0, -ELBOW_TO_WRIST),
+                    0.035,
+                    0.005,
+                    rgba=_WHITE,
+                    name=f"{side}_FOREARM",
                 ),
             ),
         ),
@@ -407,40 +428,15 @@ def build_spec() -> RobotSpec:
     for side in SIDES:
         limb = ("r" if side == "R" else "l") + "f"
         _chain(side, _LEG, "WAIST", limb, links, joints)
-    trunk_joints = [
-        JointSpec(name, "trunk", parent, child, axis, origin, lo * _DEG, hi * _DEG, v, e, r)
-        for (name, axis, origin, lo, hi, v, e, r), parent, child in zip(
-            _TRUNK, ("WAIST", "CHEST_P_LINK"), ("CHEST_P_LINK", "CHEST_Y_LINK"), strict=False
-        )
-    ]
-    neck_joints = [
-        JointSpec(name, "head", parent, child, axis, origin, lo * _DEG, hi * _DEG, v, e, r)
-        for (name, axis, origin, lo, hi, v, e, r), parent, child in zip(
-            _NECK, ("CHEST_Y_LINK", "NECK_Y_LINK"), ("NECK_Y_LINK", "NECK_P_LINK"), strict=False
-        )
-    ]
-    joints += trunk_joints + neck_joints
+    _chain("", _TRUNK, "WAIST", "trunk", links, joints)
+    _chain("", _NECK, "CHEST_Y_LINK", "head", links, joints)
     for side in SIDES:
         limb = ("r" if side == "R" else "l") + "h"
         _chain(side, _ARM, "CHEST_Y_LINK", limb, links, joints)
-        for jtype, axis, origin, lo, hi, vmax, effort, rotor in _HAND:
-            lo, hi = _mirror_limits(side, axis, lo, hi)
-            name = f"{side}_{jtype}"
-            joints.append(
-                JointSpec(
-                    name,
-                    limb + "_fingers",
-                    f"{side}_WRIST_R_LINK",
-                    f"{name}_LINK",
-                    axis,
-                    origin,
-                    lo * _DEG,
-                    hi * _DEG,
-                    vmax,
-                    effort,
-                    rotor,
-                )
-            )
+        wrist = f"{side}_WRIST_R_LINK"
+        for row in _HAND:
+            child = f"{side}_{row[0]}_LINK"
+            joints.append(_joint(side, row, limb + "_fingers", wrist, child, mirror_origin=False))
     for side in SIDES:
         for link in _leg_links(side) + _arm_links(side):
             links[link.name] = link

@@ -13,6 +13,7 @@ import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
+from fallctl.errors import ModelError
 from fallctl.model.hrp4_class import ROBOT
 from fallctl.model.spec import RobotSpec, Shape
 
@@ -37,7 +38,7 @@ def _geometry(parent: ET.Element, shape: Shape) -> None:
     elif shape.kind == "capsule":
         ET.SubElement(g, "capsule", radius=_fmt(shape.size[:1]), length=_fmt(shape.size[1:]))
     else:
-        raise ValueError(f"unknown shape kind '{shape.kind}'")
+        raise ModelError(f"shape '{shape.name}': unknown shape kind '{shape.kind}'")
 
 
 def neighbour_pairs(spec: RobotSpec) -> list[tuple[str, str]]:

@@ -18,9 +18,9 @@ class LmpcConfig:
     (``state_cost="trajectory"``) or k = N only (``"terminal"``), plus
     ``w_u sum_k |u^k + M g_c|^2``; dimensionless. The paper orders
     ``W_x(vel) >> W_x(pos) > W_U``; with a tiny effort weight the hands over-braked, their
-    virtual CoM drifted off the wall and the CoM stalled at 2 cm/s (PAPER_NOTES). The
+    virtual CoM drifted off the wall and the CoM stalled at 2 cm/s (measured). The
     balanced defaults (1e3, 1e2, 5e-4) stop a 39 kg wall fall from 1 m/s in 0.15 s (CoM
-    travel 4 cm) with the trajectory cost, as PAPER_NOTES measured (0.12-0.2 s for w_u in
+    travel 4 cm) with the trajectory cost, as measured (0.12-0.2 s for w_u in
     3e-4 .. 1e-3, 0.6 s for 1e-2: reproduced only with the trajectory cost). With the
     terminal cost a receding-horizon plan brakes on a time constant ~ N T: 1.2 s and 27 cm
     at the same weights (tests/test_lmpc.py).
@@ -29,6 +29,8 @@ class LmpcConfig:
     ----------
     T : float
         MPC sampling period [s] (paper: 0.015). Re-plan every T for the shifted warm start.
+        In a scenario it is ``Scenario.mpc_period_s`` (``Scenario.lmpc_config()``), the
+        planner's period: the one source of both.
     N : int
         Horizon length [steps] (paper: 15).
     w_p : float

@@ -160,7 +160,8 @@ def recombine(
 def recombine_positions(s0, virtual_positions: Sequence[np.ndarray]) -> np.ndarray:
     """Return the CoM positions ``s^0 + sum_c (s_c - s^0)`` from the virtual CoMs [m].
 
-    Every virtual CoM starts at s^0, so the CoM is not ``sum_c s_c`` (PAPER_NOTES).
+    Every virtual CoM starts at s^0, so the CoM is not ``sum_c s_c``: that sum is
+    off by (L - 1) s^0 for L limbs.
 
     Parameters
     ----------
