@@ -170,6 +170,67 @@ def _save(fig, path: Path) -> Path:
 PAPER_JOINTS = ROBOT.figure_joints
 
 
+def _mark_impact(ax, impact_time: float | None) -> None:
+    if impact_time is not None:
+        ax.axvline(impact_time, color="k", ls=":", lw=1)
+
+
+def _plot_momentum_shares(plt, logs: LogDict, impact_time, title: str):
+    """Fig. 3a: the CoM momentum M sdot [kg m/s] and the FDQP's shares M sdot0_c, right side."""
+    t, shares = logs["planner_shares"]
+    tp, p = logs["com_momentum"]
+    fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+    for i, ax in enumerate(axes):
+        ax.plot(tp, p[:, i], "k", lw=1.5, label="M sdot (CoM)")
+        for limb, style in (("rh", "C1"), ("rf", "C0")):
+            k = LIMB_NAMES.index(limb)
+            ax.step(t, shares[:, 3 * k + i], where="post", color=style, label=f"M sdot0_{limb}")
+        ax.set_ylabel(f"{'xyz'[i]} [kg m/s]")
+        ax.grid(alpha=0.3)
+        _mark_impact(ax, impact_time)
+    axes[0].legend(fontsize=8)
+    axes[0].set_title(f"Fig. 3a: linear momentum and its shares - {title}")
+    axes[-1].set_xlabel("time [s]")
+    return fig
+
+
+def _plot_gravity_shares(plt, logs: LogDict, impact_time, title: str):
+    """Fig. 3b: the gravity support -M g [N] (sum over limbs) and its shares -M g_c."""
+    t, shares = logs["planner_shares"]
+    gravity = -shares[:, 12:].reshape(len(t), len(LIMB_NAMES), 3)
+    fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+    for i, ax in enumerate(axes):
+        for limb, style in (("rh", "C1"), ("rf", "C0")):
+            k = LIMB_NAMES.index(limb)
+            ax.step(t, gravity[:, k, i], where="post", color=style, label=f"-M g_{limb}")
+        support = np.zeros(len(t))
+        for k in range(len(LIMB_NAMES)):
+            support += gravity[:, k, i]
+        ax.step(t, support, where="post", color="k", lw=1.5, label="-M g (sum)")
+        ax.set_ylabel(f"{'xyz'[i]} [N]")
+        ax.grid(alpha=0.3)
+        _mark_impact(ax, impact_time)
+    axes[0].legend(fontsize=8)
+    axes[0].set_title(f"Fig. 3b: gravity support and its shares - {title}")
+    axes[-1].set_xlabel("time [s]")
+    return fig
+
+
+def _plot_gain(plt, logs: LogDict, column_of: dict, impact_time, title: str, fig_no, label, unit):
+    """Fig. 4 or 5: one gain of the adaptive QP per joint, ``column_of`` {joint: column}."""
+    t, gains = logs["gains"]
+    fig, ax = plt.subplots(figsize=(8, 4))
+    for joint, column in column_of.items():
+        ax.plot(t, gains[:, column], label=joint)
+    _mark_impact(ax, impact_time)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel(f"{label} [{unit}]")
+    ax.set_title(f"Fig. {fig_no}: {label} of the adaptive QP - {title}")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    return fig
+
+
 def plot_paper_figures(
     out_dir: Path,
     logs: LogDict,
@@ -192,67 +253,19 @@ def plot_paper_figures(
     import matplotlib.pyplot as plt
 
     written = []
-    names = list(joint_names)
-
-    def mark(ax):
-        if impact_time is not None:
-            ax.axvline(impact_time, color="k", ls=":", lw=1)
-
     if "planner_shares" in logs:
-        t, shares = logs["planner_shares"]
-        tp, p = logs["com_momentum"]
-        fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
-        for i, ax in enumerate(axes):
-            ax.plot(tp, p[:, i], "k", lw=1.5, label="M sdot (CoM)")
-            for limb, style in (("rh", "C1"), ("rf", "C0")):
-                k = LIMB_NAMES.index(limb)
-                ax.step(t, shares[:, 3 * k + i], where="post", color=style, label=f"M sdot0_{limb}")
-            ax.set_ylabel(f"{'xyz'[i]} [kg m/s]")
-            ax.grid(alpha=0.3)
-            mark(ax)
-        axes[0].legend(fontsize=8)
-        axes[0].set_title(f"Fig. 3a: linear momentum and its shares - {title}")
-        axes[-1].set_xlabel("time [s]")
+        fig = _plot_momentum_shares(plt, logs, impact_time, title)
         written.append(_save(fig, out_dir / "fig3a_momentum_shares.png"))
-
-        fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
-        for i, ax in enumerate(axes):
-            support = np.zeros(len(t))
-            for limb, style in (("rh", "C1"), ("rf", "C0")):
-                k = LIMB_NAMES.index(limb)
-                ax.step(
-                    t, -shares[:, 12 + 3 * k + i], where="post", color=style, label=f"-M g_{limb}"
-                )
-            for k in range(4):
-                support += -shares[:, 12 + 3 * k + i]
-            ax.step(t, support, where="post", color="k", lw=1.5, label="-M g (sum)")
-            ax.set_ylabel(f"{'xyz'[i]} [N]")
-            ax.grid(alpha=0.3)
-            mark(ax)
-        axes[0].legend(fontsize=8)
-        axes[0].set_title(f"Fig. 3b: gravity support and its shares - {title}")
-        axes[-1].set_xlabel("time [s]")
+        fig = _plot_gravity_shares(plt, logs, impact_time, title)
         written.append(_save(fig, out_dir / "fig3b_gravity_shares.png"))
-
     if "gains" in logs:
-        t, gains = logs["gains"]
+        names = list(joint_names)
         n = len(names)
-        for fig_no, (offset, label, unit, fname) in enumerate(
-            (
-                (0, "stiffness K", "N m/rad", "fig4_stiffness.png"),
-                (n, "damping B", "N m s/rad", "fig5_damping.png"),
-            ),
-            start=4,
+        for fig_no, offset, label, unit, fname in (
+            (4, 0, "stiffness K", "N m/rad", "fig4_stiffness.png"),
+            (5, n, "damping B", "N m s/rad", "fig5_damping.png"),
         ):
-            fig, ax = plt.subplots(figsize=(8, 4))
-            for j in joints:
-                if j in names:
-                    ax.plot(t, gains[:, offset + names.index(j)], label=j)
-            mark(ax)
-            ax.set_xlabel("time [s]")
-            ax.set_ylabel(f"{label} [{unit}]")
-            ax.set_title(f"Fig. {fig_no}: {label} of the adaptive QP - {title}")
-            ax.legend(fontsize=8)
-            ax.grid(alpha=0.3)
+            columns = {j: offset + names.index(j) for j in joints if j in names}
+            fig = _plot_gain(plt, logs, columns, impact_time, title, fig_no, label, unit)
             written.append(_save(fig, out_dir / fname))
     return written

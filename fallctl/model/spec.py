@@ -169,29 +169,39 @@ class RobotSpec:
         """
         link_names = {link.name for link in self.links}
         for j in self.joints:
-            if not (j.effort > 0 and math.isfinite(j.effort)):
-                raise ModelError(f"joint '{j.name}': torque limit {j.effort} N m must be > 0")
-            if not (j.velocity > 0 and math.isfinite(j.velocity)):
-                raise ModelError(f"joint '{j.name}': velocity limit {j.velocity} rad/s must be > 0")
-            if not j.lower < j.upper:
-                raise ModelError(f"joint '{j.name}': position limits {j.lower} >= {j.upper} rad")
-            if j.rotor_inertia < 0:
-                raise ModelError(f"joint '{j.name}': rotor inertia {j.rotor_inertia} < 0")
-            if j.axis not in ("x", "y", "z"):
-                raise ModelError(f"joint '{j.name}': axis '{j.axis}' is not x, y or z")
-            for end in (j.parent, j.child):
-                if end not in link_names:
-                    raise ModelError(f"joint '{j.name}': unknown link '{end}'")
+            _check_joint(j, link_names)
         for link in self.links:
-            ixx, iyy, izz = link.inertia
-            if link.mass <= 0 or min(link.inertia) <= 0:
-                raise ModelError(f"link '{link.name}': mass and inertias must be > 0")
-            if ixx > iyy + izz or iyy > ixx + izz or izz > ixx + iyy:
-                raise ModelError(
-                    f"link '{link.name}': inertia {link.inertia} breaks the triangle inequality"
-                )
+            _check_link(link)
         for limb in self.limbs.values():
             for name in limb.joints:
                 self.joint(name)
             if limb.ee_body not in link_names:
                 raise ModelError(f"limb '{limb.name}': unknown end-effector body '{limb.ee_body}'")
+
+
+def _check_joint(j: JointSpec, link_names: set[str]) -> None:
+    """Raise ModelError naming joint ``j`` if a limit, its axis or one of its links is wrong."""
+    if not (j.effort > 0 and math.isfinite(j.effort)):
+        raise ModelError(f"joint '{j.name}': torque limit {j.effort} N m must be > 0")
+    if not (j.velocity > 0 and math.isfinite(j.velocity)):
+        raise ModelError(f"joint '{j.name}': velocity limit {j.velocity} rad/s must be > 0")
+    if not j.lower < j.upper:
+        raise ModelError(f"joint '{j.name}': position limits {j.lower} >= {j.upper} rad")
+    if j.rotor_inertia < 0:
+        raise ModelError(f"joint '{j.name}': rotor inertia {j.rotor_inertia} < 0")
+    if j.axis not in ("x", "y", "z"):
+        raise ModelError(f"joint '{j.name}': axis '{j.axis}' is not x, y or z")
+    for end in (j.parent, j.child):
+        if end not in link_names:
+            raise ModelError(f"joint '{j.name}': unknown link '{end}'")
+
+
+def _check_link(link: LinkSpec) -> None:
+    """Raise ModelError naming ``link`` if its mass or inertia is not physical."""
+    ixx, iyy, izz = link.inertia
+    if link.mass <= 0 or min(link.inertia) <= 0:
+        raise ModelError(f"link '{link.name}': mass and inertias must be > 0")
+    if ixx > iyy + izz or iyy > ixx + izz or izz > ixx + iyy:
+        raise ModelError(
+            f"link '{link.name}': inertia {link.inertia} breaks the triangle inequality"
+        )
