@@ -419,8 +419,8 @@ def _pre_impact_left() -> dict[str, float]:
     return q
 
 
-def build_spec() -> RobotSpec:
-    """Assemble the HRP-4-class table from the facts above."""
+def _joints_and_links() -> tuple[tuple[JointSpec, ...], tuple[LinkSpec, ...]]:
+    """Every joint (legs, trunk, head, arms, hands) and every link, in the model's order."""
     links: dict[str, LinkSpec | None] = {}
     joints: list[JointSpec] = []
     for link in _trunk_links():
@@ -443,7 +443,11 @@ def build_spec() -> RobotSpec:
     missing = [n for n, link in links.items() if link is None]
     if missing:
         raise ModelError(f"links without a LinkSpec: {missing}")
+    return tuple(joints), tuple(links[n] for n in links)
 
+
+def _limb_specs() -> dict[str, LimbSpec]:
+    """The four contact limbs: hands (palm pads, on the wall) and feet (soles, on the ground)."""
     limbs = {}
     for side in SIDES:
         s = side.lower()
@@ -471,12 +475,18 @@ def build_spec() -> RobotSpec:
             tuple(f"{side}_SOLE_{i}" for i in range(4)),
             "ground",
         )
+    return {name: limbs[name] for name in LIMB_NAMES}
+
+
+def build_spec() -> RobotSpec:
+    """Assemble the HRP-4-class table from the facts above."""
+    joints, links = _joints_and_links()
     spec = RobotSpec(
         name="hrp4_class",
         root="WAIST",
-        links=tuple(links[n] for n in links),
-        joints=tuple(joints),
-        limbs={name: limbs[name] for name in LIMB_NAMES},
+        links=links,
+        joints=joints,
+        limbs=_limb_specs(),
         poses={
             "zero": {},
             "half_sitting": _half_sitting(),
