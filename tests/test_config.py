@@ -240,3 +240,17 @@ def test_one_controller_registry_behind_every_name_check():
     ):
         with pytest.raises(ScenarioError, match=listed):
             call()
+
+
+def test_scenario_data_round_trips_through_yaml():
+    # Every field but the derived copies is written, and reading it back gives the same
+    # scenario, stage settings included.
+    import yaml
+
+    from fallctl.config import DERIVED_KEYS, scenario_data
+
+    s = load_scenario(text="push: {force_N: 410.5}\nlmpc: {w_u: 0.002}\nmpc_period_s: 0.03\n")
+    data = scenario_data(s)
+    assert "T" not in data["lmpc"] and "v_stop" not in data["planner"]
+    assert all(k.split(".")[1] not in data[k.split(".")[0]] for k in DERIVED_KEYS)
+    assert load_scenario(text=yaml.safe_dump(data)) == s

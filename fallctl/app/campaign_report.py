@@ -168,6 +168,10 @@ def write_campaign_report(
 ) -> dict[str, Path]:
     """Write the plots, ``report.md`` and ``report.html``; the written paths by name."""
     out = Path(out_dir)
+    # Rows arrive in completion order: order them as the spec does, so that tables and
+    # plots list controllers (and pair them) the same way in every run.
+    rank = {c: i for i, c in enumerate(spec.controllers)}
+    rows = sorted(rows, key=lambda r: (r["sample"], rank.get(r["controller"], len(rank))))
     plots = plot_ecdfs(out, rows)
     plots.update(plot_outcome_maps(out, rows, list(spec.vary)))
     blocks = report_blocks(spec, rows, worst, plots, out)

@@ -29,7 +29,7 @@ import yaml
 
 from fallctl.app.scenario_files import resolve_controllers, resolve_scenarios
 from fallctl.app.scenario_keys import check_key
-from fallctl.config import Scenario, _check_type, load_scenario
+from fallctl.config import Scenario, load_scenario, typed_value
 from fallctl.errors import CampaignError, ScenarioError
 
 SAMPLERS = ("random", "sobol", "latin")
@@ -119,7 +119,7 @@ def parse_distribution(key: str, data) -> Distribution:
         )
     kind = kinds[0]
     params = data[kind]
-    _check_type(list[float], params, f"{where}.{kind}")
+    typed_value(list[float], params, f"{where}.{kind}")
     if len(params) != 2:
         raise CampaignError(f"{where}.{kind}: expected 2 numbers, got {params!r}")
     a, b = (float(v) for v in params)
@@ -128,7 +128,7 @@ def parse_distribution(key: str, data) -> Distribution:
         if side in data:
             if kind != "normal":
                 raise CampaignError(f"{where}.{side}: only a normal takes min / max")
-            _check_type(float, data[side], f"{where}.{side}")
+            typed_value(float, data[side], f"{where}.{side}")
             bounds[side] = float(data[side])
     if kind in ("uniform", "loguniform") and not a <= b:
         raise CampaignError(f"{where}.{kind}: low = {a} > high = {b}")
@@ -169,7 +169,7 @@ def _check_top(data, origin: str, samples: int | None) -> None:
     try:
         for key, hint in _TOP.items():
             if key in data:
-                _check_type(hint, data[key], key)
+                typed_value(hint, data[key], key)
     except ScenarioError as exc:
         message = str(exc).replace("scenario key", "campaign key")
         raise CampaignError(f"{origin}: {message}") from None

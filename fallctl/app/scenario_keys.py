@@ -9,13 +9,12 @@ loader's own schema checker, so a typo gets the message a scenario file would ge
 from __future__ import annotations
 
 import copy
-import dataclasses
 import re
 import typing
 
 import yaml
 
-from fallctl.config import Scenario, _check_against_schema
+from fallctl.config import Scenario, merged, scenario_data
 from fallctl.errors import CampaignError, ScenarioError
 
 _KEY = re.compile(r"^([A-Za-z_]\w*)(?:\[(\d+)\])?$")
@@ -51,7 +50,7 @@ def check_key(key: str, base: Scenario) -> list[str | int]:
     """Parse a varied key and check it names a number of the scenario (not a flag or name)."""
     parts = parse_key(key)
     try:
-        _check_against_schema(Scenario, _nest(parts, 0.0, base), "")
+        merged(Scenario(), _nest(parts, 0.0, base))
     except ScenarioError as exc:
         raise CampaignError(f"vary key '{key}': {exc}") from None
     hint = Scenario
@@ -88,7 +87,7 @@ def apply_values(base: Scenario, values: dict[str, float], name: str) -> Scenari
 
 def scenario_yaml(scenario: Scenario) -> str:
     """The whole scenario as a YAML scenario file, loadable by ``load_scenario``."""
-    return yaml.safe_dump(dataclasses.asdict(scenario), sort_keys=False, width=88)
+    return yaml.safe_dump(scenario_data(scenario), sort_keys=False, width=88)
 
 
 __all__ = ["apply_values", "check_key", "parse_key", "scenario_yaml"]

@@ -15,7 +15,7 @@ Unknown keys and wrong types stop with a message naming the dotted key (``push.f
 any number included.
 """
 
-from fallctl.config.loading import load_scenario
+from fallctl.config.loading import load_scenario, merged, scenario_data, typed_value
 from fallctl.config.rules import DERIVED_KEYS
 from fallctl.config.scenario import (
     ContactConfig,
@@ -35,4 +35,7 @@ __all__ = [
     "Scenario",
     "WallConfig",
     "load_scenario",
+    "merged",
+    "scenario_data",
+    "typed_value",
 ]

@@ -92,6 +92,37 @@ def _typed(hint, value, where: str, current):
     raise ScenarioError(f"scenario key '{where}': type {hint} cannot be read from YAML")
 
 
+def scenario_data(scenario: Scenario) -> dict:
+    """The scenario as plain YAML data that :func:`load_scenario` reads back to it.
+
+    Every field but the derived copies of ``DERIVED_KEYS`` (loading refuses them), tuples
+    as lists.
+    """
+
+    def plain(value, where: str):
+        if dataclasses.is_dataclass(value):
+            return {
+                f.name: plain(getattr(value, f.name), f"{where}{f.name}")
+                for f in dataclasses.fields(value)
+                if f"{where}{f.name}" not in DERIVED_KEYS
+            }
+        if isinstance(value, (list, tuple)):
+            return [plain(v, where) for v in value]
+        return value
+
+    return {
+        f.name: plain(getattr(scenario, f.name), f"{f.name}.")
+        if dataclasses.is_dataclass(getattr(scenario, f.name))
+        else getattr(scenario, f.name)
+        for f in dataclasses.fields(scenario)
+    }
+
+
+def typed_value(hint, value, where: str):
+    """``value`` read from YAML as type ``hint`` (ScenarioError naming ``where`` if not)."""
+    return _typed(hint, value, where, None)
+
+
 def merged(current, data, where: str = ""):
     """A copy of dataclass ``current`` with the YAML mapping ``data`` applied, typed.
 
