@@ -17,7 +17,6 @@ from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
 
 from fallctl.config import Scenario
 from fallctl.diagrams.controllers import add_controller, check_controller
-from fallctl.model.hrp4_class import ROBOT
 from fallctl.plant.scene import Scene, add_scene, initial_state
 from fallctl.systems.monitors import ComMonitor, ContactMonitor
 from fallctl.systems.push import PushSystem
@@ -100,7 +99,7 @@ def MakeFallDiagram(
     plant = scene.plant
     x0 = initial_state(scene, scenario)
 
-    torso = plant.GetBodyByName(ROBOT.torso_body)
+    torso = plant.GetBodyByName(scene.robot.spec.torso_body)
     direction = np.asarray(scenario.push.direction, float)
     push = builder.AddNamedSystem(
         "push",
@@ -124,7 +123,7 @@ def MakeFallDiagram(
 
     contact = builder.AddNamedSystem(
         "contact_monitor",
-        ContactMonitor(plant, scene.scene_graph, ROBOT, scene.environment_geometries),
+        ContactMonitor(plant, scene.scene_graph, scene.robot.spec, scene.environment_geometries),
     )
     builder.Connect(
         plant.get_contact_results_output_port(), contact.GetInputPort("contact_results")

@@ -1,9 +1,9 @@
 """The ``fallctl`` command line.
 
-fallctl simulate [--scenario FILE] [--controller NAME] [--duration S] [--out DIR]
-fallctl compare [--scenarios ...] [--controllers ...] [--out DIR] [--jobs N] [--duration S]
+fallctl simulate [--robot NAME|PATH] [--scenario FILE] [--controller NAME] [--out DIR]
+fallctl compare [--robot NAME|PATH] [--scenarios ...] [--controllers ...] [--out DIR] [--jobs N]
 fallctl campaign SPEC.yaml [--out DIR] [--samples N] [--address ADDR] [--resume] [--jobs N]
-fallctl model-info [--json]
+fallctl model-info [--robot NAME|PATH] [--json]
 fallctl build-model [PATH]
 """
 
@@ -26,7 +26,7 @@ def _cmd_simulate(args) -> int:
     from fallctl.diagrams.controllers import check_controller
 
     check_controller(args.controller)
-    scenario = load_scenario(args.scenario, text=args.scenario_text)
+    scenario = load_scenario(args.scenario, text=args.scenario_text, robot=args.robot)
     out = Path(args.out) if args.out else Path("out") / f"{scenario.name}_{args.controller}"
     result = run_fall(
         scenario,
@@ -66,7 +66,7 @@ def _cmd_inspect(args) -> int:
     from fallctl.app.inspection import format_summary, inspect_fall
     from fallctl.config import load_scenario
 
-    scenario = load_scenario(args.scenario, text=args.scenario_text)
+    scenario = load_scenario(args.scenario, text=args.scenario_text, robot=args.robot)
     at = "impact" if args.at == "impact" else _time(args.at)
     dump = inspect_fall(scenario, at)
     print(format_summary(dump))
@@ -97,6 +97,7 @@ def _cmd_compare(args) -> int:
         address=args.address,
         replay=not args.no_replay,
         progress=not args.quiet,
+        robot=args.robot,
     )
     bad = [r for r in rows if r.get("status") != "ok"]
     print(
@@ -134,7 +135,7 @@ def _cmd_campaign(args) -> int:
 def _cmd_model_info(args) -> int:
     from fallctl.plant.model_info import model_info
 
-    info = model_info(args.model)
+    info = model_info(args.model, robot=args.robot)
     if args.json:
         print(json.dumps(info, indent=2))
         return 0
@@ -145,14 +146,14 @@ def _cmd_model_info(args) -> int:
         f"{info['com_height_zero_pose_m']:.3f} m)"
     )
     header = (
-        f"{'joint':<14}{'limb':<11}{'axis':<5}{'lower':>8}{'upper':>8}{'vmax':>7}"
+        f"{'joint':<27}{'limb':<11}{'axis':<5}{'lower':>8}{'upper':>8}{'vmax':>7}"
         f"{'tau_max':>9}{'rotor':>8}"
     )
     print(header)
     print("-" * len(header))
     for j in info["joints"]:
         print(
-            f"{j['name']:<14}{j['limb']:<11}{j['axis']:<5}"
+            f"{j['name']:<27}{j['limb']:<11}{j['axis']:<5}"
             f"{math.degrees(j['lower_rad']):>8.1f}{math.degrees(j['upper_rad']):>8.1f}"
             f"{j['velocity_rad_s']:>7.2f}{j['torque_Nm']:>9.2f}{j['rotor_inertia_kgm2']:>8.4f}"
         )
@@ -161,10 +162,22 @@ def _cmd_model_info(args) -> int:
 
 
 def _cmd_build_model(args) -> int:
+    from fallctl.model.hrp4_robot_file import write_robot_file
     from fallctl.model.urdf import DEFAULT_MODEL_PATH, write_model
 
-    print(write_model(args.path or DEFAULT_MODEL_PATH))
+    urdf = write_model(args.path or DEFAULT_MODEL_PATH)
+    print(urdf)
+    print(write_robot_file(urdf.with_name(urdf.stem + ".robot.yaml")))
     return 0
+
+
+def _add_robot_option(p) -> None:
+    p.add_argument(
+        "--robot",
+        metavar="NAME|PATH",
+        help="robot name (models/<NAME>.robot.yaml: hrp4_class, g1) or robot file; "
+        "default: the scenario's, else hrp4_class",
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -182,9 +195,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--duration", type=float, help="simulated time [s] (default: scenario's)")
     p.add_argument("--out", help="output folder (default: out/<scenario>_<controller>)")
-    p.add_argument("--model", help="URDF to load instead of models/hrp4_class.urdf")
+    p.add_argument("--model", help="URDF to load instead of the robot file's")
     p.add_argument("--no-replay", action="store_true", help="skip replay.html")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    _add_robot_option(p)
     p.set_defaults(func=_cmd_simulate)
 
     p = sub.add_parser("inspect", help="dump the planner's quantities at the impact (or T)")
@@ -192,6 +206,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scenario-text", help="YAML overrides applied after --scenario")
     p.add_argument("--at", default="impact", help="'impact' (default) or a time [s]")
     p.add_argument("--json", help="write the full dump to this JSON file")
+    _add_robot_option(p)
     p.set_defaults(func=_cmd_inspect)
 
     p = sub.add_parser("compare", help="run scenarios x controllers, write metrics and a report")
@@ -210,6 +225,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--duration", type=float, help="simulated time of each run [s]")
     p.add_argument("--no-replay", action="store_true", help="skip each run's replay.html")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
+    _add_robot_option(p)
     p.set_defaults(func=_cmd_compare)
 
     p = sub.add_parser("campaign", help="every controller on sampled falls, on Ray, resumable")
@@ -225,10 +241,13 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("model-info", help="print the robot model's facts")
     p.add_argument("--json", action="store_true", help="print JSON")
-    p.add_argument("--model", help="URDF to load instead of models/hrp4_class.urdf")
+    p.add_argument("--model", help="URDF to load instead of the robot file's")
+    _add_robot_option(p)
     p.set_defaults(func=_cmd_model_info)
 
-    p = sub.add_parser("build-model", help="regenerate the URDF from the robot table")
+    p = sub.add_parser(
+        "build-model", help="regenerate the HRP-4-class URDF and robot file from its table"
+    )
     p.add_argument("path", nargs="?", help="output path (default: models/hrp4_class.urdf)")
     p.set_defaults(func=_cmd_build_model)
     return parser

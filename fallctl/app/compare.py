@@ -42,7 +42,8 @@ class RunSpec:
 
     ``scenario`` is the scenario's identifier (its file stem), ``path`` its YAML file,
     ``duration_s`` [s] the simulated time (None: the scenario's), ``out_dir`` the run's
-    folder, ``replay`` whether to write replay.html.
+    folder, ``replay`` whether to write replay.html, ``robot`` the robot (name or robot
+    file; None: the scenario's).
     """
 
     scenario: str
@@ -51,6 +52,7 @@ class RunSpec:
     out_dir: str
     duration_s: float | None = None
     replay: bool = True
+    robot: str | None = None
 
     @property
     def key(self) -> str:
@@ -106,7 +108,7 @@ def run_one(spec: RunSpec) -> dict:
         for name in ("metrics.json", "error.txt", "replay.html"):
             Path(spec.out_dir, name).unlink(missing_ok=True)
 
-        scenario = load_scenario(spec.path)
+        scenario = load_scenario(spec.path, robot=spec.robot)
         with _log_to(Path(spec.out_dir) / "run.log"):
             row |= fall_row(
                 scenario,
@@ -140,6 +142,7 @@ def run_comparison(
     replay: bool = True,
     progress: bool = True,
     worker: Callable[[RunSpec], dict] = run_one,
+    robot: str | None = None,
 ) -> list[dict]:
     """Run every (scenario, controller) pair and write the CSV, the report and the runs.
 
@@ -164,6 +167,8 @@ def run_comparison(
         Print a line per finished run on stderr: ``[3/8] wall_fall x pd: 2.1 s``.
     worker
         The function that runs one :class:`RunSpec` (tests substitute it).
+    robot
+        The robot of every run (name or robot file); None: each scenario's.
 
     Returns
     -------
@@ -180,7 +185,7 @@ def run_comparison(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     specs = [
-        RunSpec(name, str(path), c, str(out / f"{name}__{c}"), duration_s, replay)
+        RunSpec(name, str(path), c, str(out / f"{name}__{c}"), duration_s, replay, robot)
         for name, path in named
         for c in controllers
     ]

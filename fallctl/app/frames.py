@@ -6,8 +6,10 @@ from pathlib import Path
 
 import numpy as np
 
-from fallctl.model.hrp4_class import ROBOT
-from fallctl.plant.model_info import load_robot_plant
+from fallctl.model.robot_file import load_robot
+from fallctl.plant.robot_model import load_robot_plant
+
+_SIDE_WORD = {"R": "right", "L": "left", "": ""}
 
 
 def _points(plant, context, names):
@@ -30,11 +32,14 @@ def plot_frames(
     surfaces: dict,
     title: str = "",
     model_path=None,
+    robot=None,
 ) -> Path:
     """Draw the robot at ``times`` [s] in the vertical plane facing the wall.
 
     x-z for a wall ahead, y-z for a wall to the side, with the ground and the wall's trace.
     ``x`` holds logged states (rows [q; v] at times ``t``); the right side is drawn bold.
+    ``robot``: the robot description (default: the default robot) whose sketch chains
+    are drawn.
     """
     import matplotlib
 
@@ -43,7 +48,8 @@ def plot_frames(
 
     wall = surfaces.get("wall")
     h = 1 if (wall is not None and abs(wall.n[1]) > abs(wall.n[0])) else 0  # horizontal axis
-    plant = load_robot_plant(model_path)
+    robot = robot if robot is not None else load_robot()
+    plant = load_robot_plant(model_path, robot=robot)
     context = plant.CreateDefaultContext()
     nq = plant.num_positions()
     fig, axes = plt.subplots(1, len(times), figsize=(2.6 * len(times), 3.6), sharey=True)
@@ -51,9 +57,9 @@ def plot_frames(
     for ax, ti in zip(axes, times, strict=True):
         k = int(np.clip(np.searchsorted(t, ti), 0, len(t) - 1))
         plant.SetPositions(context, x[k, :nq])
-        for kind, chain in ROBOT.sketch_chains.items():
+        for kind, chain in robot.sketch_chains.items():
             for side in ("R", "L") if kind != "trunk" else ("",):
-                names = [n.format(s=side, c=side.lower()) for n in chain]
+                names = [n.format(s=side, c=side.lower(), side=_SIDE_WORD[side]) for n in chain]
                 p = _points(plant, context, names)
                 ax.plot(
                     p[:, h],
@@ -64,7 +70,7 @@ def plot_frames(
                     color={"trunk": "k", "leg": "C0", "arm": "C1"}[kind],
                     alpha=1.0 if side != "L" else 0.4,
                 )
-        head = _points(plant, context, [ROBOT.sketch_chains["trunk"][-1]])[0]
+        head = _points(plant, context, [robot.sketch_chains["trunk"][-1]])[0]
         ax.add_patch(plt.Circle((head[h], head[2] + 0.02), 0.075, fill=False, color="k"))
         ax.axhline(0.0, color="0.4", lw=1)
         if wall is not None:

@@ -12,7 +12,6 @@ from pathlib import Path
 import numpy as np
 
 from fallctl.app.metrics import LogDict, compute_metrics
-from fallctl.model.hrp4_class import ROBOT
 from fallctl.model.spec import LIMB_NAMES
 
 
@@ -167,9 +166,6 @@ def _save(fig, path: Path) -> Path:
     return path
 
 
-PAPER_JOINTS = ROBOT.figure_joints
-
-
 def _mark_impact(ax, impact_time: float | None) -> None:
     if impact_time is not None:
         ax.axvline(impact_time, color="k", ls=":", lw=1)
@@ -238,7 +234,7 @@ def plot_paper_figures(
     joint_names,
     impact_time: float | None,
     title: str,
-    joints=PAPER_JOINTS,
+    joints=(),
 ) -> list[Path]:
     """The paper's figures from a run's logs, right side only as in the paper.
 

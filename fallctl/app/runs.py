@@ -14,12 +14,11 @@ from pathlib import Path
 from fallctl.config import Scenario
 
 
-@lru_cache(maxsize=1)
-def _robot_index():
-    from fallctl.plant.model_info import load_robot_plant
-    from fallctl.plant.scene import make_robot_index
+@lru_cache(maxsize=4)
+def _robot_index(robot: str = ""):
+    from fallctl.plant.robot_model import load_robot_plant, make_robot_index
 
-    return make_robot_index(load_robot_plant())
+    return make_robot_index(load_robot_plant(robot=robot or None), robot or None)
 
 
 def fall_row(
@@ -60,7 +59,7 @@ def fall_row(
         plots=plots and out_dir is not None,
         progress=False,
     )
-    robot = _robot_index()
+    robot = _robot_index(scenario.robot)
     metrics = compute_metrics(
         result.logs,
         tau_max=robot.tau_max,

@@ -84,7 +84,12 @@ def write_plots(
         title=title,
     )
     written += plot_paper_figures(
-        out_dir, logs, joint_names=robot.joint_names, impact_time=impact, title=title
+        out_dir,
+        logs,
+        joint_names=robot.joint_names,
+        impact_time=impact,
+        title=title,
+        joints=robot.spec.figure_joints,
     )
     t, x = logs["state"]
     if t.size:
@@ -101,6 +106,7 @@ def write_plots(
                 fall.scene.surfaces,
                 title,
                 model_path=model_path,
+                robot=robot.spec,
             )
         )
     return written

@@ -163,9 +163,16 @@ def _sources(path, text) -> list[tuple[str, str]]:
     return sources
 
 
-def load_scenario(path: str | Path | None = None, *, text: str | None = None) -> Scenario:
-    """The default scenario, overridden by a YAML file and then a YAML string, validated."""
+def load_scenario(
+    path: str | Path | None = None, *, text: str | None = None, robot: str | None = None
+) -> Scenario:
+    """The default scenario, overridden by a YAML file, a YAML string, then ``robot``.
+
+    The robot's scene defaults (wall distance, push point) fill the keys no source set;
+    the result is validated.
+    """
     scenario = Scenario()
+    set_keys: set[str] = set()
     for origin, content in _sources(path, text):
         if not content.strip():
             continue
@@ -177,5 +184,27 @@ def load_scenario(path: str | Path | None = None, *, text: str | None = None) ->
             scenario = merged(scenario, {} if data is None else data)
         except ScenarioError as exc:
             raise ScenarioError(f"{origin}: {exc}") from None
+        if isinstance(data, dict):
+            set_keys |= {f"{k}.{s}" for k, v in data.items() if isinstance(v, dict) for s in v}
+    if robot:
+        scenario = dataclasses.replace(scenario, robot=str(robot))
+    scenario = _with_robot_scene(scenario, set_keys)
     scenario.validate()
     return scenario
+
+
+def _with_robot_scene(scenario: Scenario, set_keys: set[str]) -> Scenario:
+    """The wall distance and push point the scenario left unset, from its robot file."""
+    from fallctl.errors import FallctlError
+    from fallctl.model.robot_file import load_robot
+
+    try:
+        robot = load_robot(scenario.robot or None)
+    except FallctlError as exc:
+        raise ScenarioError(f"scenario '{scenario.name}': robot: {exc}") from None
+    wall, push = scenario.wall, scenario.push
+    if "wall.distance_m" not in set_keys and robot.wall_distance_m is not None:
+        wall = dataclasses.replace(wall, distance_m=robot.wall_distance_m)
+    if "push.point_m" not in set_keys and robot.push_point_m is not None:
+        push = dataclasses.replace(push, point_m=list(robot.push_point_m))
+    return dataclasses.replace(scenario, wall=wall, push=push)

@@ -115,8 +115,12 @@ class Scenario:
     ----------
     name, description : str
         The scenario's name (its run folder) and what it tests.
+    robot : str
+        The robot: a name of ``models/<robot>.robot.yaml`` or a robot file path (empty:
+        the HRP-4-class model). Where the scenario does not set them, ``wall.distance_m``
+        and ``push.point_m`` take the robot file's scene defaults.
     initial_pose : str
-        A pose of the robot table (``pre_impact``, ``pre_impact_ground``, ...).
+        A pose of the robot (``pre_impact``, ``pre_impact_ground``, ...).
     duration_s : float
         Simulated time [s].
     control_period_s : float
@@ -140,6 +144,7 @@ class Scenario:
 
     name: str = "wall_fall"
     description: str = "The paper's wall fall (section VI): 300 N push for 0.15 s, 10 deg wall."
+    robot: str = ""
     initial_pose: str = "pre_impact"
     duration_s: float = 3.0
     control_period_s: float = 0.005

@@ -90,7 +90,9 @@ class LimbSpec:
     direction in which the environment pushes), the patch size [m], the names of the
     collision geometries that count as the limb touching, the names of those at the patch
     corners (in :meth:`patch_corners` order; empty when the patch is one geometry), the
-    surface it is meant to touch and the nominal friction coefficient.
+    surface it is meant to touch and the nominal friction coefficient. ``rpy_BE`` [rad]
+    turns the contact frame in the body (zero: axes parallel to the body); ``stiffness``
+    is the patch's contact stiffness class, ``point`` or ``pad``.
     """
 
     name: str
@@ -103,6 +105,8 @@ class LimbSpec:
     corner_geometries: tuple[str, ...]
     surface: str
     mu: float = 0.7
+    rpy_BE: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    stiffness: str = "point"
 
     def patch_corners(self) -> np.ndarray:
         """Corners of the contact patch in the contact frame, (4, 3) [m]."""
@@ -117,7 +121,7 @@ class RobotSpec:
     back), ``strike_groups`` (non-limb collision geometries by group, whose contacts with
     the environment are strikes), ``figure_joints`` (the right-side joints of the paper's
     Fig. 4-5) and ``sketch_chains`` (bodies or frames joined in side-view drawings; ``{s}``
-    is the side R/L and ``{c}`` its limb prefix r/l).
+    is the side R/L, ``{c}`` its limb prefix r/l and ``{side}`` the word right/left).
     """
 
     name: str

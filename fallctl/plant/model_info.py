@@ -1,58 +1,59 @@
 """Facts of the loaded robot model.
 
-Read back from the plant (not from the table), so that
-``fallctl model-info`` shows what the simulation really uses.
+Read back from the plant (not from the robot file), so that ``fallctl model-info`` shows
+what the simulation really uses: actuators, effort limits, reflected rotor inertia, mass.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 
-from fallctl.errors import ModelError
-from fallctl.model.hrp4_class import ROBOT
-from fallctl.plant.scene import make_robot_index, resolve_model_path, set_pose
+from fallctl.model.description import RobotDescription
+from fallctl.model.robot_file import load_robot
+from fallctl.plant.robot_model import (
+    load_robot_plant,
+    make_robot_index,
+    robot_urdf_path,
+)
+from fallctl.plant.scene import set_pose
+
+__all__ = ["com_height", "load_robot_plant", "model_info"]
 
 
-def load_robot_plant(model_path=None, time_step: float = 0.0) -> MultibodyPlant:
-    """A finalized plant holding only the robot (floating base, no scene)."""
-    path = resolve_model_path(model_path)
-    plant = MultibodyPlant(time_step)
-    try:
-        Parser(plant).AddModels(str(path))
-    except RuntimeError as exc:
-        raise ModelError(f"could not load model '{path}': {exc}") from exc
-    plant.Finalize()
-    return plant
-
-
-def com_height(plant: MultibodyPlant, pose: dict[str, float]) -> float:
+def com_height(
+    plant: MultibodyPlant, pose: dict[str, float], robot: RobotDescription | None = None
+) -> float:
     """CoM height [m] above the soles (the lower contact frame of the feet) in ``pose``."""
+    robot = robot or load_robot()
     context = plant.CreateDefaultContext()
-    set_pose(plant, context, pose)
+    set_pose(plant, context, pose, robot)
     com = plant.CalcCenterOfMassPositionInWorld(context)
     sole = min(
-        plant.GetFrameByName(ROBOT.limb(f).ee_frame).CalcPoseInWorld(context).translation()[2]
+        plant.GetFrameByName(robot.limb(f).ee_frame).CalcPoseInWorld(context).translation()[2]
         for f in ("lf", "rf")
     )
     return float(com[2] - sole)
 
 
-def model_info(model_path=None) -> dict:
-    """Total mass, CoM heights and the joint table of the model."""
-    plant = load_robot_plant(model_path)
-    robot = make_robot_index(plant)
-    group = {j.name: j.group for j in ROBOT.joints}
+def model_info(model_path=None, robot: str | None = None) -> dict:
+    """Total mass, CoM heights, the limbs and the joint table of the model."""
+    description = load_robot(robot)
+    plant = load_robot_plant(model_path, robot=description)
+    index = make_robot_index(plant, description)
+    actuators = {
+        plant.get_joint_actuator(i).joint().name(): plant.get_joint_actuator(i)
+        for i in plant.GetJointActuatorIndices()
+    }
     joints = []
-    for name in robot.joint_names:
-        joint = plant.GetJointByName(name)
-        actuator = plant.GetJointActuatorByName(f"{name}_motor")
+    for j in description.joints:
+        joint = plant.GetJointByName(j.name)
+        actuator = actuators[j.name]
         axis = np.asarray(joint.revolute_axis())
         joints.append(
             {
-                "name": name,
-                "limb": group[name],
+                "name": j.name,
+                "limb": j.group,
                 "axis": "xyz"[int(np.argmax(np.abs(axis)))],
                 "lower_rad": float(joint.position_lower_limits()[0]),
                 "upper_rad": float(joint.position_upper_limits()[0]),
@@ -63,12 +64,28 @@ def model_info(model_path=None) -> dict:
                 ),
             }
         )
+    limbs = {
+        name: {
+            "joints": list(limb.joints),
+            "end_effector": limb.ee_body,
+            "surface": limb.surface,
+            "patch_m": list(limb.patch_size),
+            "contact_geometries": list(limb.contact_geometries),
+            "tau_max_Nm": index.tau_max[index.limb_joints[name]].tolist(),
+        }
+        for name, limb in description.limbs.items()
+    }
     return {
-        "name": ROBOT.name,
-        "model_path": str(resolve_model_path(model_path)),
+        "name": description.name,
+        "robot_file": str(description.source),
+        "model_path": str(robot_urdf_path(description, model_path)),
         "n_joints": len(joints),
-        "total_mass_kg": robot.mass,
-        "com_height_half_sitting_m": com_height(plant, ROBOT.pose("half_sitting")),
-        "com_height_zero_pose_m": com_height(plant, ROBOT.pose("zero")),
+        "n_actuators": plant.num_actuators(),
+        "total_mass_kg": index.mass,
+        "com_height_half_sitting_m": com_height(
+            plant, description.pose("half_sitting"), description
+        ),
+        "com_height_zero_pose_m": com_height(plant, description.pose("zero"), description),
+        "limbs": limbs,
         "joints": joints,
     }

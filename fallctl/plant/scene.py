@@ -1,9 +1,9 @@
-"""The scene: the HRP-4-class robot on flat ground facing an inclined wall, in a MultibodyPlant.
+"""The scene: a described robot on flat ground facing an inclined wall, in a MultibodyPlant.
 
-Also the plant-side view of the robot table (:class:`RobotIndex`): where each joint of the
-table sits in q, v and the actuation vector, the limbs' velocity indices and frames, the
-torque limits. Everything downstream (systems, controllers, the planner) indexes the plant
-through it.
+The robot is the scenario's (``scenario.robot``, a robot name or robot file: see
+:mod:`fallctl.model.robot_file`), loaded by :mod:`fallctl.plant.robot_model`, which also
+builds the plant-side view of the robot (:class:`RobotIndex`) that everything downstream
+(systems, controllers, the planner) indexes the plant through.
 """
 
 from __future__ import annotations
@@ -15,6 +15,8 @@ from pathlib import Path
 import numpy as np
 from pydrake.geometry import (
     Box,
+    CollisionFilterDeclaration,
+    GeometrySet,
     HalfSpace,
     ProximityProperties,
     QueryObject,
@@ -23,7 +25,6 @@ from pydrake.geometry import (
     SceneGraph,
 )
 from pydrake.math import RigidTransform, RotationMatrix
-from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import (
     AddMultibodyPlant,
     CoulombFriction,
@@ -33,12 +34,12 @@ from pydrake.multibody.plant import (
 from pydrake.systems.framework import DiagramBuilder
 
 from fallctl.config import Scenario
-from fallctl.errors import ModelError, ScenarioError
+from fallctl.errors import ScenarioError
 from fallctl.maths.surfaces import Surface, ground_surface
-from fallctl.model.hrp4_class import ROBOT
+from fallctl.model.description import RobotDescription
 from fallctl.model.index import RobotIndex
-from fallctl.model.spec import RobotSpec
-from fallctl.model.urdf import DEFAULT_MODEL_PATH, write_model
+from fallctl.model.robot_file import load_robot
+from fallctl.plant.robot_model import add_robot_model, make_robot_index
 
 
 def wall_surface(scenario: Scenario) -> Surface:
@@ -56,40 +57,6 @@ def wall_surface(scenario: Scenario) -> Surface:
     return Surface("wall", w.distance_m * heading, n, E)
 
 
-def make_robot_index(plant: MultibodyPlant, spec: RobotSpec = ROBOT) -> RobotIndex:
-    """Build the :class:`RobotIndex` of a finalized plant holding the robot."""
-    q_index, v_index, order, tau_max = [], [], [], []
-    for j in spec.joints:
-        if not plant.HasJointNamed(j.name):
-            raise ModelError(f"the model has no joint '{j.name}' of the robot table")
-        joint = plant.GetJointByName(j.name)
-        q_index.append(joint.position_start())
-        v_index.append(joint.velocity_start())
-        actuator = plant.GetJointActuatorByName(f"{j.name}_motor")
-        order.append(int(actuator.index()))
-        tau_max.append(actuator.effort_limit())
-        if not actuator.effort_limit() > 0:
-            raise ModelError(
-                f"joint '{j.name}': torque limit {actuator.effort_limit()} N m must be > 0"
-            )
-    names = spec.joint_names
-    limb_joints = {
-        name: np.array([names.index(jn) for jn in limb.joints]) for name, limb in spec.limbs.items()
-    }
-    v_index = np.array(v_index)
-    return RobotIndex(
-        spec=spec,
-        joint_names=names,
-        q_index=np.array(q_index),
-        v_index=v_index,
-        actuator_order=np.array(order),
-        tau_max=np.array(tau_max),
-        limb_joints=limb_joints,
-        limb_v_index={name: v_index[idx] for name, idx in limb_joints.items()},
-        mass=plant.CalcTotalMass(plant.CreateDefaultContext()),
-    )
-
-
 @dataclass
 class Scene:
     """Handles to the plant and scene of one fall."""
@@ -104,22 +71,6 @@ class Scene:
     def limb_surface(self, limb: str) -> Surface:
         """The surface the limb is meant to touch (ground for feet, wall for hands)."""
         return self.surfaces[self.robot.spec.limb(limb).surface]
-
-
-def resolve_model_path(model_path: str | Path | None) -> Path:
-    """The URDF to load.
-
-    ``model_path`` if given (it must exist), else the committed model
-    (regenerated from the table into the package folder if it is missing).
-    """
-    if model_path is not None:
-        path = Path(model_path)
-        if not path.is_file():
-            raise ModelError(f"model file '{path}' does not exist")
-        return path
-    if not DEFAULT_MODEL_PATH.is_file():
-        write_model(DEFAULT_MODEL_PATH)
-    return DEFAULT_MODEL_PATH
 
 
 def _proximity(scenario: Scenario, stiffness: float) -> ProximityProperties:
@@ -140,17 +91,14 @@ def add_scene(
     The plant is discrete (SAP by default, point contact), the robot, the ground and
     the wall to ``builder``; finalize the plant.
     """
-    path = resolve_model_path(model_path)
+    description = load_robot(scenario.robot)
     config = MultibodyPlantConfig(
         time_step=scenario.plant.time_step_s,
         discrete_contact_approximation=scenario.plant.discrete_contact_approximation,
         contact_model="point",
     )
     plant, scene_graph = AddMultibodyPlant(config, builder)
-    try:
-        Parser(plant).AddModels(str(path))
-    except RuntimeError as exc:
-        raise ModelError(f"could not load model '{path}': {exc}") from exc
+    path = add_robot_model(plant, description, model_path)
 
     props = _proximity(scenario, scenario.contact.environment_stiffness_N_per_m)
     env = {}
@@ -183,12 +131,7 @@ def add_scene(
 
     inspector = scene_graph.model_inspector()
     source = plant.get_source_id()
-    pads = {
-        g
-        for limb in ROBOT.limbs.values()
-        if not limb.corner_geometries
-        for g in limb.contact_geometries
-    }
+    pads = description.pad_geometries
     c = scenario.contact
     for gid in inspector.GetAllGeometryIds(Role.kProximity):
         if gid in env.values():
@@ -196,13 +139,25 @@ def add_scene(
         name = inspector.GetName(gid).split("::")[-1]
         stiffness = c.pad_stiffness_N_per_m if name in pads else c.point_stiffness_N_per_m
         scene_graph.AssignRole(source, gid, _proximity(scenario, stiffness), RoleAssign.kReplace)
-    robot = make_robot_index(plant)
+    if not description.self_collisions:
+        robot_geometries = GeometrySet(
+            [g for g in inspector.GetAllGeometryIds(Role.kProximity) if g not in env.values()]
+        )
+        scene_graph.collision_filter_manager().Apply(
+            CollisionFilterDeclaration().ExcludeWithin(robot_geometries)
+        )
+    robot = make_robot_index(plant, description)
     return Scene(plant, scene_graph, robot, surfaces, env, path)
 
 
-def set_pose(plant: MultibodyPlant, context, pose: dict[str, float]) -> None:
-    """Set every joint of the table to ``pose`` (zero where not listed)."""
-    for j in ROBOT.joints:
+def set_pose(
+    plant: MultibodyPlant, context, pose: dict[str, float], robot: RobotDescription | None = None
+) -> None:
+    """Set every joint of ``robot`` (default: the default robot) to ``pose`` [rad].
+
+    Joints not listed are at zero.
+    """
+    for j in (robot or load_robot()).joints:
         plant.GetJointByName(j.name).set_angle(context, pose.get(j.name, 0.0))
 
 
@@ -213,18 +168,20 @@ def initial_state(scene: Scene, scenario: Scenario) -> np.ndarray:
     origin and the lowest sole point on the ground.
     """
     plant = scene.plant
-    if scenario.initial_pose not in ROBOT.poses:
+    robot = scene.robot.spec
+    if scenario.initial_pose not in robot.poses:
         raise ScenarioError(
             f"scenario '{scenario.name}': unknown initial_pose "
-            f"'{scenario.initial_pose}'; valid poses: {', '.join(ROBOT.poses)}"
+            f"'{scenario.initial_pose}'; valid poses of robot '{robot.name}': "
+            f"{', '.join(robot.poses)}"
         )
     context = plant.CreateDefaultContext()
-    set_pose(plant, context, ROBOT.pose(scenario.initial_pose))
-    base = plant.GetBodyByName(ROBOT.root)
+    set_pose(plant, context, robot.pose(scenario.initial_pose), robot)
+    base = plant.GetBodyByName(robot.root)
     plant.SetFreeBodyPose(context, base, RigidTransform())
     lowest = math.inf
     for name in ("lf", "rf"):
-        limb = ROBOT.limb(name)
+        limb = robot.limb(name)
         X_WE = plant.GetFrameByName(limb.ee_frame).CalcPoseInWorld(context)
         for corner in limb.patch_corners():
             lowest = min(lowest, (X_WE @ corner)[2])
