@@ -14,6 +14,7 @@ import numpy as np
 from fallctl.diagrams.planning import AddPlanner
 from fallctl.errors import ScenarioError
 from fallctl.maths.controller import PHASES
+from fallctl.maths.servo_stability import capped_damping
 from fallctl.systems.pd import PdController, stiff_pd_gains
 from fallctl.systems.planner_stages import LmpcSystem
 from fallctl.systems.snapshot import DynamicsSystem, ImpactDetector
@@ -26,10 +27,22 @@ def _joint_mass_diagonal(scene, plant_context):
     return H[v, v]
 
 
+def _servo_safe(scene, scenario, handles, gains):
+    """The gains with B capped at the explicit 1 ms servo's stability limit.
+
+    The cap does not bind on the HRP-4-class model (dt lambda_max(H^-1 D) = 0.91 with
+    the stiff gains); on the G1 it scales the damping by about 0.2.
+    """
+    K, B = gains
+    H = scene.plant.CalcMassMatrix(handles["plant_context"])
+    return K, capped_damping(B, H, scene.robot.v_index, scenario.plant.time_step_s)
+
+
 def _stiff_gains(scene, scenario, handles):
-    return stiff_pd_gains(
+    gains = stiff_pd_gains(
         scene.robot.tau_max, _joint_mass_diagonal(scene, handles["plant_context"]), scenario.pd
     )
+    return _servo_safe(scene, scenario, handles, gains)
 
 
 def _add_pd(builder, scene, scenario, x0, command_input, handles):
@@ -45,11 +58,11 @@ def _add_low_pd(builder, scene, scenario, x0, command_input, handles):
     plant, robot = scene.plant, scene.robot
     q_ref = robot.joint_positions(x0[: plant.num_positions()])
     H_diag = _joint_mass_diagonal(scene, handles["plant_context"])
-    K, B = stiff_pd_gains(robot.tau_max, H_diag, scenario.pd)
+    K, B = _servo_safe(scene, scenario, handles, stiff_pd_gains(robot.tau_max, H_diag, scenario.pd))
     low = dataclasses.replace(
         scenario.pd, saturation_error_rad=scenario.pd.low_saturation_error_rad
     )
-    K1, B1 = stiff_pd_gains(robot.tau_max, H_diag, low)
+    K1, B1 = _servo_safe(scene, scenario, handles, stiff_pd_gains(robot.tau_max, H_diag, low))
     dynamics = builder.AddNamedSystem("dynamics", DynamicsSystem(plant, robot))
     builder.Connect(plant.get_state_output_port(), dynamics.GetInputPort("robot.state"))
     impact = builder.AddNamedSystem(
