@@ -173,9 +173,10 @@ poses:
 figure_joints: [right_hip_pitch_joint, right_knee_joint, right_ankle_pitch_joint,
                 right_shoulder_pitch_joint, right_elbow_joint, right_wrist_pitch_joint]
 sketch_chains:
-  trunk: [pelvis, torso_link, head_link]
+  # The head link's frame sits at the waist; the head-top lidar frame marks the head.
+  trunk: [pelvis, torso_link, mid360_link]
   leg: [pelvis, "{side}_hip_roll_link", "{side}_knee_link", "{side}_ankle_roll_link", "{c}f_contact"]
-  arm: [torso_link, "{side}_shoulder_roll_link", "{side}_elbow_link", "{side}_rubber_hand", "{c}h_contact"]
+  arm: ["{side}_shoulder_pitch_link", "{side}_shoulder_roll_link", "{side}_elbow_link", "{side}_rubber_hand", "{c}h_contact"]
 scene:
   wall_distance_m: 0.75
   push_point_m: [-0.067, 0.0, 0.2]

@@ -1,4 +1,5 @@
-"""The polytope stage (eq. 7-13) on the HRP-4-class robot, checked against a second plant."""
+"""The polytope stage (eq. 7-13) on each robot (HRP-4-class, G1), checked against a second
+plant on the HRP-4-class one."""
 
 import numpy as np
 import pytest
@@ -15,6 +16,7 @@ from fallctl.maths.polytope.limb import limb_polytope
 from fallctl.maths.polytope.zonotope import torque_zonotope
 from fallctl.maths.surfaces import ground_surface
 from fallctl.model.hrp4_class import ROBOT
+from fallctl.model.robot_file import load_robot
 from fallctl.model.spec import LIMB_NAMES
 from fallctl.model.urdf import build_urdf
 from fallctl.plant.dynamics import PlantDynamics
@@ -24,15 +26,27 @@ from fallctl.plant.scene import make_robot_index, set_pose, wall_surface
 RNG = np.random.default_rng(7)
 
 
+ROBOTS = ["hrp4_class", "g1"]
+
+
+@pytest.fixture(scope="module", params=ROBOTS)
+def robot_plant(request):
+    robot = load_robot(request.param)
+    plant = load_robot_plant(robot=robot)
+    index = make_robot_index(plant, robot)
+    return plant, index, PlantDynamics(plant, index)
+
+
 @pytest.fixture(scope="module")
-def robot_plant():
+def hrp4_plant():
     plant = load_robot_plant()
     return plant, make_robot_index(plant), PlantDynamics(plant, make_robot_index(plant))
 
 
-def state(plant, pose, *, lean=0.0, v_scale=0.0, seed=0):
+def state(plant, pose, *, lean=0.0, v_scale=0.0, seed=0, robot=None):
+    robot = robot or load_robot()
     context = plant.CreateDefaultContext()
-    set_pose(plant, context, ROBOT.pose(pose))
+    set_pose(plant, context, robot.pose(pose), robot)
     q = plant.GetPositions(context)
     q[:4] = [np.cos(lean / 2), 0.0, np.sin(lean / 2), 0.0]  # base pitched forward
     v = np.random.default_rng(seed).normal(scale=v_scale, size=plant.num_velocities())
@@ -58,7 +72,7 @@ STATES = [("half_sitting", 0.0, 0.0), ("pre_impact", 0.0, 0.0), ("pre_impact", 0
 @pytest.mark.parametrize("pose, lean, v_scale", STATES)
 def test_lambda_spd_and_polytopes_agree_with_hull(robot_plant, pose, lean, v_scale):
     plant, robot, dynamics = robot_plant
-    snap = dynamics.snapshot(*state(plant, pose, lean=lean, v_scale=v_scale))
+    snap = dynamics.snapshot(*state(plant, pose, lean=lean, v_scale=v_scale, robot=robot.spec))
     surfaces = {"ground": ground_surface(), "wall": wall_surface(Scenario())}
     for limb in LIMB_NAMES:
         H_c, J_c, Jd, c_c = snap.limb_terms(robot, limb)
@@ -67,7 +81,7 @@ def test_lambda_spd_and_polytopes_agree_with_hull(robot_plant, pose, lean, v_sca
         np.testing.assert_allclose(fmap.Lambda_c, fmap.Lambda_c.T, atol=1e-9)
         assert eig.min() > 0, limb
         tau_max = robot.tau_max[robot.limb_joints[limb]]
-        E = surfaces[ROBOT.limb(limb).surface].E
+        E = surfaces[robot.spec.limb(limb).surface].E
         closed = limb_polytope(limb, fmap.C_c, fmap.d_c, -tau_max, tau_max, 0.7, E)
         cdd = limb_polytope(limb, fmap.C_c, fmap.d_c, -tau_max, tau_max, 0.7, E, method="cdd")
         # Independent hull of the 2^n mapped torque-box vertices (the zonotope of eq. 11).
@@ -84,9 +98,9 @@ def test_lambda_spd_and_polytopes_agree_with_hull(robot_plant, pose, lean, v_sca
         assert closed.origin_in_zonotope
 
 
-def test_force_map_matches_a_constrained_forward_dynamics_of_the_limb_alone(robot_plant, tmp_path):
+def test_force_map_matches_a_constrained_forward_dynamics_of_the_limb_alone(hrp4_plant, tmp_path):
     """Eq. 9 against a second plant: the limb alone on a welded trunk, KKT solve there."""
-    plant, robot, dynamics = robot_plant
+    plant, robot, dynamics = hrp4_plant
     for limb in ("rh", "lf"):
         spec = ROBOT.limb(limb)
         text = build_urdf()
@@ -145,12 +159,26 @@ def test_force_map_matches_a_constrained_forward_dynamics_of_the_limb_alone(robo
             np.testing.assert_allclose(fmap.C_c @ tau + fmap.d_c, F, rtol=1e-8, atol=1e-6)
 
 
+# Half-sitting made symmetric: the HRP-4-class one rolls its hips and ankles unequally
+# (its roll joints are dropped); the G1's is symmetric as written.
+SYMMETRIC = {
+    "hrp4_class": lambda q: {k: v for k, v in q.items() if "_R" not in k[-2:]},
+    "g1": lambda q: q,
+}
+# The feet's largest normal force [N] in half-sitting, a lower bound: the HRP-4-class
+# ankles (163 N m pitch) hold kN, the G1's (35 N m) hundreds of N.
+FOOT_NORMAL_MIN = {"hrp4_class": 2000.0, "g1": 300.0}
+# The G1 URDF is not exactly symmetric: its torso's CoM sits 0.35 mm left (y = 0.000346),
+# its waist yaw link's 0.23 mm; the feet's supports differ by up to 1.5e-4 relative (measured).
+MIRROR_REL = {"hrp4_class": 1e-6, "g1": 1e-3}
+
+
 def test_symmetric_half_sitting_feet_are_mirror_images(robot_plant):
     """In the symmetric pose the two feet's polytopes mirror each other (y -> -y)."""
     plant, robot, dynamics = robot_plant
     context = plant.CreateDefaultContext()
-    pose = {k: v for k, v in ROBOT.pose("half_sitting").items() if "_R" not in k[-2:]}
-    set_pose(plant, context, pose)
+    pose = SYMMETRIC[robot.spec.name](robot.spec.pose("half_sitting"))
+    set_pose(plant, context, pose, robot.spec)
     snap = dynamics.snapshot(plant.GetPositions(context), np.zeros(plant.num_velocities()))
     polys = {}
     for limb in ("lf", "rf"):
@@ -169,12 +197,12 @@ def test_symmetric_half_sitting_feet_are_mirror_images(robot_plant):
         u = RNG.normal(size=3)
         a = (polys["lf"].vertices @ u).max()
         b = (polys["rf"].vertices @ (mirror @ u)).max()
-        assert a == pytest.approx(b, rel=1e-6, abs=1e-3)
-    assert polys["lf"].vertices[:, 2].max() > 2000  # feet hold kN normal forces
+        assert a == pytest.approx(b, rel=MIRROR_REL[robot.spec.name], abs=1e-3)
+    assert polys["lf"].vertices[:, 2].max() > FOOT_NORMAL_MIN[robot.spec.name]
 
 
-def test_stretched_arm_is_singular(robot_plant):
-    plant, robot, dynamics = robot_plant
+def test_stretched_arm_is_singular(hrp4_plant):
+    plant, robot, dynamics = hrp4_plant
     snap = dynamics.snapshot(*state(plant, "zero"))
     with pytest.raises(SingularLimbError, match="limb 'lh'.*condition number"):
         limb_force_map("lh", *snap.limb_terms(robot, "lh"))
