@@ -92,28 +92,8 @@ def describe(rf: RobotFile, facts: UrdfFacts, source: Path) -> RobotDescription:
     for name in LIMB_NAMES:
         limb, added = _limb(name, rf.limbs[name], facts, names)
         limbs[name], shapes = limb, shapes + added
-    strike = {g: [] for g in STRIKE_GROUPS}
-    for group, geoms in rf.strike_groups.items():
-        _need_group(group, f"strike_groups.{group}")
-        strike[group] += geoms
-    for s in rf.shapes:
-        _need_link(facts, s.body, f"shapes '{s.name}'.body")
-        shapes.append(_shape(s.name, s.body, s.kind, s.size_m, s.xyz_m, np.radians(s.rpy_deg)))
-        if s.strike_group:
-            _need_group(s.strike_group, f"shapes '{s.name}'.strike_group")
-            strike[s.strike_group].append(s.name)
-    urdf_geometries = set() if rf.urdf_collisions == "strip" else set(facts.collisions)
-    known_geometries = urdf_geometries | {s.name for s in shapes}
-    for group, geoms in strike.items():
-        for g in geoms:
-            if g not in known_geometries:
-                raise ModelError(f"strike_groups.{group}: no collision geometry '{g}'")
-    frames = facts.links | facts.frames | {limb.ee_frame for limb in limbs.values()}
-    for chain, items in rf.sketch_chains.items():
-        for item in items:
-            for s, c, side in (("R", "r", "right"), ("L", "l", "left")):
-                if item.format(s=s, c=c, side=side) not in frames:
-                    raise ModelError(f"sketch_chains.{chain}: no body or frame '{item}'")
+    strike = _strike_groups(rf, facts, shapes)
+    _check_sketch_chains(rf, facts.links | facts.frames | {lb.ee_frame for lb in limbs.values()})
     for j in rf.figure_joints:
         if j not in names:
             raise ModelError(f"figure_joints: unknown joint '{j}'")
@@ -141,6 +121,35 @@ def describe(rf: RobotFile, facts: UrdfFacts, source: Path) -> RobotDescription:
         push_point_m=tuple(push) if push is not None else None,
         description=rf.description,
     )
+
+
+def _strike_groups(rf: RobotFile, facts: UrdfFacts, shapes: list) -> dict[str, list[str]]:
+    """Strike geometries by group: the file's lists and its shapes' groups (appends shapes)."""
+    strike = {g: [] for g in STRIKE_GROUPS}
+    for group, geoms in rf.strike_groups.items():
+        _need_group(group, f"strike_groups.{group}")
+        strike[group] += geoms
+    for s in rf.shapes:
+        _need_link(facts, s.body, f"shapes '{s.name}'.body")
+        shapes.append(_shape(s.name, s.body, s.kind, s.size_m, s.xyz_m, np.radians(s.rpy_deg)))
+        if s.strike_group:
+            _need_group(s.strike_group, f"shapes '{s.name}'.strike_group")
+            strike[s.strike_group].append(s.name)
+    urdf_geometries = set() if rf.urdf_collisions == "strip" else set(facts.collisions)
+    known_geometries = urdf_geometries | {s.name for s in shapes}
+    for group, geoms in strike.items():
+        for g in geoms:
+            if g not in known_geometries:
+                raise ModelError(f"strike_groups.{group}: no collision geometry '{g}'")
+    return strike
+
+
+def _check_sketch_chains(rf: RobotFile, frames: set[str]) -> None:
+    for chain, items in rf.sketch_chains.items():
+        for item in items:
+            for s, c, side in (("R", "r", "right"), ("L", "l", "left")):
+                if item.format(s=s, c=c, side=side) not in frames:
+                    raise ModelError(f"sketch_chains.{chain}: no body or frame '{item}'")
 
 
 def _need_link(facts: UrdfFacts, body: str, key: str) -> None:
@@ -239,23 +248,10 @@ def _limb(name: str, lf: LimbFile, facts: UrdfFacts, joints: list[str]):
     for g in geometries + corners:
         if g not in facts.collisions:
             raise ModelError(f"{key}.contact: the URDF has no collision geometry '{g}'")
-    R = _rotation(rpy)
-    p = np.asarray(c.frame_xyz_m, float)
-    if c.add == "corner_spheres":
-        r = c.sphere_radius_m
-        for i, corner in enumerate(patch_corners(tuple(c.patch_m))):
-            centre = p + R @ (corner + [0.0, 0.0, r])
-            shapes.append(_shape(f"{name}_sole_{i}", lf.end_effector, "sphere", [r], centre, rpy))
-        corners = [s.name for s in shapes]
-        geometries += corners
-    elif c.add == "pad_box":
-        t = c.pad_thickness_m
-        size = [c.patch_m[0], c.patch_m[1], t]
-        centre = p + R @ np.array([0.0, 0.0, t / 2])
-        shapes.append(_shape(f"{name}_pad", lf.end_effector, "box", size, centre, rpy, c.stiffness))
-        geometries.append(shapes[-1].name)
-    elif c.add:
-        raise ModelError(f"{key}.contact.add: '{c.add}' is not corner_spheres or pad_box")
+    if c.add:
+        shapes = _contact_shapes(name, lf, rpy)
+        geometries += [s.name for s in shapes]
+        corners = corners or ([s.name for s in shapes] if c.add == "corner_spheres" else [])
     if not geometries:
         raise ModelError(f"{key}.contact: no contact geometry (give geometries or add)")
     if corners and len(corners) != 4:
@@ -275,6 +271,25 @@ def _limb(name: str, lf: LimbFile, facts: UrdfFacts, joints: list[str]):
         c.stiffness,
     )
     return limb, shapes
+
+
+def _contact_shapes(name: str, lf: LimbFile, rpy) -> list[AddedShape]:
+    """The contact geometry ``lf.contact.add`` asks for, in the end-effector body."""
+    c = lf.contact
+    R = _rotation(rpy)
+    p = np.asarray(c.frame_xyz_m, float)
+    if c.add == "corner_spheres":
+        r = c.sphere_radius_m
+        return [
+            _shape(f"{name}_sole_{i}", lf.end_effector, "sphere", [r], p + R @ (k + [0, 0, r]), rpy)
+            for i, k in enumerate(patch_corners(tuple(c.patch_m)))
+        ]
+    if c.add == "pad_box":
+        t = c.pad_thickness_m
+        size = [c.patch_m[0], c.patch_m[1], t]
+        centre = p + R @ np.array([0.0, 0.0, t / 2])
+        return [_shape(f"{name}_pad", lf.end_effector, "box", size, centre, rpy, c.stiffness)]
+    raise ModelError(f"limbs.{name}.contact.add: '{c.add}' is not corner_spheres or pad_box")
 
 
 def _check_chain(name: str, lf: LimbFile, facts: UrdfFacts) -> None:

@@ -103,6 +103,17 @@ def _joint(el: ET.Element) -> UrdfJoint:
     )
 
 
+def _read_link(link: ET.Element, facts: UrdfFacts) -> None:
+    name = link.get("name", "")
+    facts.links.add(name)
+    for role in ("visual", "collision"):
+        for i, el in enumerate(link.findall(role)):
+            if role == "collision":
+                facts.collisions[el.get("name") or f"{name}_collision_{i}"] = name
+            for mesh in el.iter("mesh"):
+                facts.meshes.append(UrdfMesh(name, role, mesh.get("filename", "")))
+
+
 def read_urdf(path: Path) -> UrdfFacts:
     """Read the facts of the URDF at ``path``; ModelError naming the file if unreadable."""
     path = Path(path)
@@ -114,14 +125,7 @@ def read_urdf(path: Path) -> UrdfFacts:
         raise ModelError(f"URDF '{path}' is not valid XML: {exc}") from exc
     facts = UrdfFacts(path)
     for link in root.iter("link"):
-        name = link.get("name", "")
-        facts.links.add(name)
-        for role in ("visual", "collision"):
-            for i, el in enumerate(link.findall(role)):
-                if role == "collision":
-                    facts.collisions[el.get("name") or f"{name}_collision_{i}"] = name
-                for mesh in el.iter("mesh"):
-                    facts.meshes.append(UrdfMesh(name, role, mesh.get("filename", "")))
+        _read_link(link, facts)
     for el in root.findall("joint"):
         joint = _joint(el)
         facts.joints[joint.name] = joint
