@@ -25,10 +25,20 @@ def pytest_configure(config):
 def wall_impact():
     """(robot index, dynamics snapshot, surfaces) at the instant the impact is predicted
     in the paper's wall fall (adaptive-mpc diagram, stopped at launch)."""
+    return _impact_state(load_scenario())
+
+
+@pytest.fixture(scope="session")
+def wall_impact_g1():
+    """The same on the Unitree G1 (its robot file's wall distance)."""
+    return _impact_state(load_scenario(robot="g1"))
+
+
+def _impact_state(scenario):
     from fallctl.diagrams.stepping import plant_snapshot, simulate_fall
     from fallctl.diagrams.wall_fall import MakeFallDiagram
 
-    fall = MakeFallDiagram(load_scenario(), "adaptive-mpc")
+    fall = MakeFallDiagram(scenario, "adaptive-mpc")
     run = simulate_fall(fall, 1.0, 0.005, until_impact=True)
     assert run.impact_found
     return fall.scene.robot, plant_snapshot(fall, run.context), fall.scene.surfaces

@@ -208,10 +208,11 @@ def test_stretched_arm_is_singular(hrp4_plant):
         limb_force_map("lh", *snap.limb_terms(robot, "lh"))
 
 
-def test_planner_step_at_the_wall_impact(wall_impact):
+@pytest.mark.parametrize("impact", ["wall_impact", "wall_impact_g1"])
+def test_planner_step_at_the_wall_impact(impact, request):
     """FDQP at the impact state: the feet hold the vertical gravity (paper Fig. 3b), the
     hands brake, and the shares sum to the whole."""
-    robot, snap, surfaces = wall_impact
+    robot, snap, surfaces = request.getfixturevalue(impact)
     planner = ReducedModelPlanner(robot)
     step = planner.plan(snap, LIMB_NAMES, nearest_surfaces(snap, surfaces), 0.7)
     assert step.success, step.reason
