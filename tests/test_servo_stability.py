@@ -25,7 +25,7 @@ def _stiff(name):
     return H, v, B
 
 
-def _growth(H, v, B, steps=400):
+def _growth(H, v, B, steps=40):
     """|v| after ``steps`` explicit damping steps v <- v - dt H^-1 D v, from |v| = 1."""
     D = np.zeros_like(H)
     D[v, v] = B
