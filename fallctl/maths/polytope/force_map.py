@@ -47,7 +47,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import lapack
 
 from fallctl.errors import FallctlError, ModelError, NonFiniteInputError, SingularLimbError
 
@@ -202,14 +201,17 @@ def limb_force_map(
             f"limb '{limb}': H_c is not symmetric (max |H - H^T| = {asym:.3g}, "
             f"tolerance {_SYMMETRY_RTOL * scale:.3g})"
         )
-    # LAPACK directly: scipy.linalg's wrappers cost ~10 us each on these 7x7 matrices.
-    L, info = lapack.dpotrf(0.5 * (H_c + H_c.T), lower=1)
-    if info != 0:
+    # numpy's LAPACK only: scipy.linalg.lapack links a second OpenBLAS whose idle threads
+    # spin against numpy's; alternating the two made this 7x7 map take 0.16 ms median and
+    # 35 ms at p90 inside the planning loop on the loaded 2-core machine (measured).
+    try:
+        L = np.linalg.cholesky(0.5 * (H_c + H_c.T))
+    except np.linalg.LinAlgError:
         lam_min = float(np.linalg.eigvalsh(H_c)[0])
         raise ModelError(
             f"limb '{limb}': H_c is not positive definite (smallest eigenvalue "
             f"{lam_min:.3g} kg m^2)"
-        )
+        ) from None
 
     sv = np.linalg.svd(J_c, compute_uv=False)
     condition = float(sv[0] / sv[-1]) if sv[-1] > 0.0 else float("inf")
@@ -217,13 +219,13 @@ def limb_force_map(
         raise SingularLimbError(limb, condition, max_condition)
 
     # Y = L^-1 [J^T, c]: J H^-1 J^T = Y_J^T Y_J and J H^-1 c = Y_J^T Y_c.
-    Y, _ = lapack.dtrtrs(L, np.column_stack((J_c.T, c_c)), lower=1)
+    Y = np.linalg.solve(L, np.column_stack((J_c.T, c_c)))
     Y_J = Y[:, :3]
-    # Lambda^-1 = R^T R with cond(R) = cond(Y_J); dtrtrs reads only R's upper triangle.
-    R = lapack.dgeqrf(Y_J)[0][:3]
-    JHinv = lapack.dtrtrs(L, Y_J, lower=1, trans=1)[0].T  # J H^-1
+    # Lambda^-1 = R^T R with cond(R) = cond(Y_J).
+    R = np.linalg.qr(Y_J, mode="r")
+    JHinv = np.linalg.solve(L.T, Y_J).T  # J H^-1
     rhs = np.column_stack((np.eye(3), -JHinv, Y_J.T @ Y[:, 3] - Jdot_v_c))
-    sol = lapack.dtrtrs(R, lapack.dtrtrs(R, rhs, trans=1)[0])[0]  # Lambda rhs
+    sol = np.linalg.solve(R, np.linalg.solve(R.T, rhs))  # Lambda rhs
     Lambda_c = 0.5 * (sol[:, :3] + sol[:, :3].T)
     return LimbForceMap(
         limb=limb,
