@@ -91,3 +91,56 @@ class CampaignError(FallctlError):
 
 class ClusterError(FallctlError):
     """The Ray cluster to run on cannot be reached or started (``--address``)."""
+
+
+class LimbInputError(FallctlError, ValueError):
+    """An array given for a limb has the wrong shape or an invalid value (not a model error)."""
+
+
+class PolyhedronError(FallctlError, ValueError):
+    """A set of halfspaces G x <= h is not a polytope (unbounded, or flat for cdd)."""
+
+
+class DegenerateZonotopeError(SingularLimbError):
+    """The torque zonotope of a limb is flat (generators of rank < 3, eq. 11 undefined)."""
+
+    def __init__(self, limb: str, ratio: float, threshold: float):
+        self.limb = limb
+        self.condition_number = 1.0 / ratio if ratio > 0.0 else float("inf")
+        self.threshold = 1.0 / threshold
+        Exception.__init__(
+            self,
+            f"limb '{limb}': torque zonotope (eq. 11) is degenerate: generators of C_c have "
+            f"sigma_3 / sigma_1 = {ratio:.3g} < {threshold:.3g} (rank < 3, all coplanar or "
+            "collinear); the torque-limited polytope is not defined in this pose",
+        )
+
+
+class PreviewShapeError(FallctlError, ValueError):
+    """An array handed to the preview system or the limb MPC has the wrong shape."""
+
+
+class GravitySupportInfeasibleError(InfeasibleProblemError):
+    """FDQP eq. 22 has no solution: -M g is outside the Minkowski sum of the limb polytopes.
+
+    Attributes ``required`` (-M g), ``closest`` (the achievable sum nearest to it, from a
+    least-squares QP over eq. 24-25), ``residual`` = required - closest, all (3,) in [N], and
+    ``shares``, the limb forces [N] realising ``closest``.
+    """
+
+    def __init__(self, required, closest, shares, program=None, result=None):
+        import numpy as np
+
+        def fmt(v):
+            return "(" + ", ".join(f"{x + 0.0:.4g}" for x in np.asarray(v, float).ravel()) + ")"
+
+        self.required, self.closest, self.shares = required, closest, shares
+        self.residual = required - closest
+        per_limb = ", ".join(f"{c} {fmt(f)}" for c, f in shares.items())
+        super().__init__(
+            f"FDQP eq. 22 (gravity support) infeasible: limbs ({per_limb or 'none'}) sum at "
+            f"best to {fmt(closest)} N, required -M g = {fmt(required)} N; missing "
+            f"{fmt(self.residual)} N per axis (|r| = {np.linalg.norm(self.residual):.4g} N)",
+            program,
+            result,
+        )

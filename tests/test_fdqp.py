@@ -111,6 +111,15 @@ def in_hull(points, vertices, tol=1e-6):
     )
 
 
+def halfspaces(vertices):
+    """(G_c, h_c) per limb from scipy's ConvexHull of the vertices: unit rows, G f <= h."""
+    out = {}
+    for c, V in vertices.items():
+        eq = np.unique(np.round(ConvexHull(V).equations, 12), axis=0)
+        out[c] = (eq[:, :3], -eq[:, 3])
+    return out
+
+
 def check_sums(r, V, sdot0=SDOT0, rel=1e-6):
     """Eq. 22/23 and eq. 29/30: the shares sum to -M g, -k M sdot0, g and sdot0."""
     f_g = sum(r.f_g.values())
@@ -123,7 +132,7 @@ def check_sums(r, V, sdot0=SDOT0, rel=1e-6):
     assert np.allclose(
         sum(r.sdot0_c.values()), sdot0, rtol=0, atol=rel * max(np.linalg.norm(sdot0), 1e-3)
     )
-    for c in r.limbs:
+    for c in r.limbs if r.form == "vertex" else ():
         assert np.allclose(r.f_g[c], V[c].T @ r.alpha_g[c], atol=1e-9)
         assert np.allclose(r.f_a[c], V[c].T @ r.alpha_a[c], atol=1e-9)
         assert np.allclose(r.f_g[c], -M * r.g_c[c], atol=1e-9)
@@ -297,17 +306,67 @@ def test_no_limb_can_brake_gives_k_zero_and_even_split(solver):
 @pytest.mark.parametrize("solver", SOLVERS)
 def test_infeasible_gravity_names_eq22_and_residual(solver):
     V = {c: pyramid_box((0, 0, 1), 0.7, 100.0, 150.0) for c in ("lf", "rf")}  # 200 N < M g
-    with pytest.raises(GravitySupportInfeasibleError, match=r"eq\. 22") as info:
-        ForceDistributionQP(FdqpConfig(solver=solver)).solve(V, M, SDOT0)
-    err = info.value
-    assert np.allclose(err.residual, [0.0, 0.0, M * 9.81 - 200.0], atol=1e-3)
-    assert np.allclose(err.closest + err.residual, -M * G)
-    assert err.program is not None and err.result is not None and not err.result.is_success()
-    assert "lf" in str(err) and "182.6" in str(err)
+    qp = ForceDistributionQP(FdqpConfig(solver=solver))
+    for r in (qp.solve(V, M, SDOT0), qp.solve_hrep(halfspaces(V), M, SDOT0)):
+        # A failed solve is a result, not an exception (as the LMPC and the WBQP).
+        assert not r.success and r.status == "infeasible_gravity" and "eq. 22" in r.reason
+        assert not r.g_c and not r.f_g
+        err = r.diagnosis
+        assert np.allclose(err.residual, [0.0, 0.0, M * 9.81 - 200.0], atol=1e-3)
+        assert np.allclose(err.closest + err.residual, -M * G)
+        assert err.program is not None and err.result is not None and not err.result.is_success()
+        assert "lf" in str(err) and "182.6" in str(err)
+        with pytest.raises(GravitySupportInfeasibleError, match=r"eq\. 22"):
+            r.raise_for_failure()
     with pytest.raises(GravitySupportInfeasibleError):
         max_absorbable_k(V, M, SDOT0)
-    with pytest.raises(GravitySupportInfeasibleError):
-        ForceDistributionQP().solve({}, M, SDOT0)
+    r = ForceDistributionQP().solve({}, M, SDOT0)
+    assert not r.success and np.allclose(r.diagnosis.residual, -M * G)
+
+
+HREP_CASES = {
+    "wall": (wall_case(), SDOT0),
+    "wall_splayed": (wall_case(arm_y=0.3), SDOT0),
+    "wall_weak_arm": (wall_case(rh_length=300.0), SDOT0),
+    "floor": (floor_case(), np.array([0.3, 0.1, -1.0])),
+    "away": (wall_case(), -SDOT0),
+}
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+@pytest.mark.parametrize("case", sorted(HREP_CASES))
+def test_hrep_form_matches_vertex_form(solver, case):
+    """Eq. 22-27 over facets (f in lambda P_c) and over vertex weights give one answer."""
+    V, sdot0 = HREP_CASES[case]
+    qp = ForceDistributionQP(FdqpConfig(solver=solver))
+    rv, rh = qp.solve(V, M, sdot0), qp.solve_hrep(halfspaces(V), M, sdot0)
+    assert rv.success and rh.success and rh.form == "hrep"
+    assert all(a.shape == (0,) for a in rh.alpha_g.values())
+    check_sums(rh, V, sdot0)
+    # The one-stage QP trades k against the regulariser, which differs between the forms
+    # (w_alpha |alpha|^2 against w_alpha (lambda^2 + mu^2)): k moves by ~4e-5 relative.
+    assert rh.k == pytest.approx(rv.k, rel=1e-5 if solver == "two_stage" else 1e-4, abs=1e-6)
+    if solver == "two_stage":
+        assert rh.k_lp == pytest.approx(rv.k_lp, rel=1e-6, abs=1e-6)
+    for c in rh.limbs:
+        # f_g and f_a are in lambda P_c and mu P_c (scipy's hull), so their sum is in P_c.
+        assert in_hull(np.array([rh.f_g[c], rh.f_a[c], rh.f_g[c] + rh.f_a[c]]), V[c])
+        assert rh.lambda_c[c] + rh.mu_c[c] <= 1 + 1e-6
+    # Eq. 28's balance terms reach the same optimum in both forms.
+    s_a = 10.0 * M * np.linalg.norm(sdot0)
+    for pair, f, scale in ((("rf", "lf"), "f_g", M * 9.81), (("rh", "lh"), "f_a", s_a)):
+        bal_h, bal_v = (
+            np.sum((getattr(r, f)[pair[0]] - getattr(r, f)[pair[1]]) ** 2) for r in (rh, rv)
+        )
+        tol = 1e-6 if solver == "two_stage" else 1e-3
+        assert bal_h / scale**2 == pytest.approx(bal_v / scale**2, rel=tol, abs=1e-6)
+    if case in ("wall", "wall_splayed"):
+        # Here eq. 22-28 fix every share (symmetry and the hands' full braking capacity);
+        # elsewhere (k = 0 moving away, the floor's hands or a weak arm) shares along
+        # eq. 28's flat directions are set by the regulariser and differ between forms.
+        for c in rh.limbs:
+            assert np.allclose(rh.f_g[c], rv.f_g[c], atol=1e-4 * M * 9.81), c
+            assert np.allclose(rh.f_a[c], rv.f_a[c], atol=1e-4 * rv.k * M), c
 
 
 def test_solvers_agree():

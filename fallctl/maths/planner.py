@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from fallctl.errors import FallctlError
+from fallctl.errors import FallctlError, ScenarioError
 from fallctl.maths.fdqp.distribution import FdqpConfig, ForceDistribution, ForceDistributionQP
 from fallctl.maths.lmpc.limb import LimbProblem, LimbResult, LmpcConfig
 from fallctl.maths.lmpc.multi import LimbMpcSet
@@ -35,16 +35,24 @@ class PlannerConfig:
     """Settings of the planning chain.
 
     ``polytope_method``: "closed_form" (default) or "cdd" (the paper's path);
-    ``max_condition``: largest accepted cond(J_c) [-]; ``lmpc_mode``: "sequential",
-    "threads" or "stacked"; ``v_stop`` [m/s]: the stopping criterion (paper: 1 cm/s).
+    ``max_condition``: largest accepted cond(J_c) [-]; ``fdqp_form``: "hrep" (default, the
+    facets, 33 variables for 4 limbs) or "vertex" (the paper's vertex weights, ~261
+    variables; same k and shares, see `fallctl.maths.fdqp.hrep`); ``lmpc_mode``:
+    "sequential", "threads" or "stacked"; ``v_stop`` [m/s]: the stopping criterion (paper:
+    1 cm/s).
     """
 
     polytope_method: str = "closed_form"
     max_condition: float = DEFAULT_MAX_CONDITION
     fdqp: FdqpConfig = field(default_factory=FdqpConfig)
+    fdqp_form: str = "hrep"
     lmpc: LmpcConfig = field(default_factory=LmpcConfig)
     lmpc_mode: str = "sequential"
     v_stop: float = 0.01
+
+    def __post_init__(self):
+        if self.fdqp_form not in ("hrep", "vertex"):
+            raise ScenarioError(f"PlannerConfig.fdqp_form: unknown {self.fdqp_form!r}")
 
 
 @dataclass
@@ -121,15 +129,16 @@ class ReducedModelPlanner:
             step.reason = "no contacting limb has a polytope" + (f": {errors}" if errors else "")
             return
         t0 = time.perf_counter()
-        try:
-            step.distribution = self.fdqp.solve(
-                {c: p.vertices for c, p in step.polytopes.items()},
-                self.mass,
-                snapshot.com_velocity,
-                GRAVITY,
-            )
-        except FallctlError as exc:
-            step.reason = f"FDQP: {exc}"
+        if self.config.fdqp_form == "vertex":
+            polytopes = {c: p.vertices for c, p in step.polytopes.items()}
+            dist = self.fdqp.solve(polytopes, self.mass, snapshot.com_velocity, GRAVITY)
+        else:
+            polytopes = {c: (p.G_c, p.h_c) for c, p in step.polytopes.items()}
+            dist = self.fdqp.solve_hrep(polytopes, self.mass, snapshot.com_velocity, GRAVITY)
+        if dist.success:
+            step.distribution = dist
+        else:
+            step.reason = f"FDQP: {dist.reason}"
         step.timings["fdqp"] = time.perf_counter() - t0
 
     def brake(self, snapshot: DynamicsSnapshot, step: PlanStep, *, warm_start: bool = True) -> None:

@@ -15,8 +15,9 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.solvers import MathematicalProgram, OsqpSolver
 
+from fallctl.errors import PreviewShapeError
 from fallctl.maths.lmpc.config import LmpcConfig, osqp_options
-from fallctl.maths.lmpc.preview import PreviewShapeError, get_preview_system
+from fallctl.maths.lmpc.preview import get_preview_system
 from fallctl.maths.lmpc.terms import STATE_COSTS, BlockPattern, control_cost, pad_rows, row_count
 
 __all__ = ["LimbMpc", "LimbProblem", "LimbResult", "LmpcConfig", "osqp_options"]

@@ -13,13 +13,9 @@ from functools import lru_cache
 
 import numpy as np
 
-from fallctl.errors import FallctlError, ScenarioError
+from fallctl.errors import PreviewShapeError, ScenarioError
 
 __all__ = ["PreviewShapeError", "PreviewSystem", "get_preview_system"]
-
-
-class PreviewShapeError(FallctlError, ValueError):
-    """An array handed to the preview system or the limb MPC has the wrong shape."""
 
 
 def _check_shape(name: str, value: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:

@@ -13,8 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fallctl.errors import ScenarioError
-from fallctl.maths.lmpc.preview import PreviewShapeError
+from fallctl.errors import PreviewShapeError, ScenarioError
 from fallctl.model.world import GRAVITY_W
 
 __all__ = [

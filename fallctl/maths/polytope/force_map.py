@@ -48,16 +48,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fallctl.errors import FallctlError, ModelError, NonFiniteInputError, SingularLimbError
+from fallctl.errors import LimbInputError, ModelError, NonFiniteInputError, SingularLimbError
 
 DEFAULT_MAX_CONDITION = 1e3
 """Largest accepted condition number ``sigma_max / sigma_min`` of ``J_c`` (module docstring)."""
 
 _SYMMETRY_RTOL = 1e-8  # Drake's mass matrix is symmetric to ~1e-15 relative.
-
-
-class LimbInputError(FallctlError, ValueError):
-    """An array given for a limb has the wrong shape or an invalid value (not a model error)."""
 
 
 def as_limb_array(limb: str, name: str, value, shape: tuple[int, ...]) -> np.ndarray:

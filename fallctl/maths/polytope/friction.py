@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from fallctl.maths.polytope.force_map import LimbInputError, as_limb_array
+from fallctl.errors import LimbInputError
+from fallctl.maths.polytope.force_map import as_limb_array
 
 _PYRAMID = np.array([[-1.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 1.0, 0.0]])
 

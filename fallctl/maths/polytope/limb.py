@@ -21,8 +21,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from fallctl.errors import EmptyPolytopeError
-from fallctl.maths.polytope.force_map import LimbInputError, as_limb_array
+from fallctl.errors import EmptyPolytopeError, LimbInputError, PolyhedronError
+from fallctl.maths.polytope.force_map import as_limb_array
 from fallctl.maths.polytope.friction import friction_pyramid, friction_pyramid_edges
 from fallctl.maths.polytope.vertices import (
     VERTEX_TOL,
@@ -146,7 +146,7 @@ def _intersect(G_act, h_act, G_f, h_f, limb, outer_vertices, edge_lines, tol) ->
             vertex_method = "edges->" + vertex_method if tried else vertex_method
             reason = "; ".join(r for r in (reason, cdd_reason) if r) or None
             rows = None
-    except ValueError as exc:
+    except PolyhedronError as exc:
         raise LimbInputError(f"limb '{limb}': eq. 13 rows: {exc}") from None
     if len(V) == 0:
         margin = chebyshev_margin(G, h * s)

@@ -26,7 +26,8 @@ import cdd
 import numpy as np
 from scipy.optimize import linprog
 
-from fallctl.maths.polytope.force_map import LimbInputError, as_limb_array
+from fallctl.errors import LimbInputError, PolyhedronError
+from fallctl.maths.polytope.force_map import as_limb_array
 
 VERTEX_TOL = 1e-9
 """Relative tolerance [-] (of ``max |h|``) on feasibility, incidence and duplicate vertices.
@@ -136,7 +137,7 @@ def clip_lines(G: np.ndarray, h: np.ndarray, P: np.ndarray, U: np.ndarray, tol: 
 
     Raises
     ------
-    ValueError
+    PolyhedronError
         If a clipped line is a ray (the polyhedron is unbounded).
     """
     a = U @ G.T  # row k along a line: a_k t <= b_k
@@ -148,7 +149,7 @@ def clip_lines(G: np.ndarray, h: np.ndarray, P: np.ndarray, U: np.ndarray, tol: 
     hit = (b.min(axis=1) >= -tol) & (t_lo <= t_hi + tol)
     t_lo, t_hi = t_lo[hit, None], t_hi[hit, None]
     if not (np.isfinite(t_lo).all() and np.isfinite(t_hi).all()):
-        raise ValueError("a line meets G x <= h in a ray: the polyhedron is unbounded")
+        raise PolyhedronError("a line meets G x <= h in a ray: the polyhedron is unbounded")
     P, U = P[hit], U[hit]
     X = np.concatenate((P + t_lo * U, P + t_hi * U))
     slack = G @ X.T - h[:, None]
@@ -163,7 +164,7 @@ def clip_lines(G: np.ndarray, h: np.ndarray, P: np.ndarray, U: np.ndarray, tol: 
 
 
 def _vertices_brute_force(G: np.ndarray, h: np.ndarray, tol: float) -> np.ndarray:
-    """Clip the line of every pair of planes (every edge lies on one); ValueError if unbounded."""
+    """Clip the line of every pair of planes (every edge lies on one); raise if unbounded."""
     P, U = plane_pair_lines(G, h, *np.triu_indices(len(h), 1))
     return clip_lines(G, h, P, U, tol)
 
@@ -175,7 +176,7 @@ def _vertices_cdd(G: np.ndarray, h: np.ndarray, tol: float) -> np.ndarray:
     gen = cdd.copy_generators(cdd.polyhedron_from_matrix(mat))
     out = np.array(gen.array, dtype=float).reshape(-1, 4)
     if gen.lin_set or np.any(out[:, 0] < 0.5):
-        raise ValueError("cdd found rays or lines: the polyhedron is unbounded")
+        raise PolyhedronError("cdd found rays or lines: the polyhedron is unbounded")
     return _unique_points(out[:, 1:], tol)
 
 
@@ -266,13 +267,13 @@ def enumerate_vertices(
     G, h, s = normalise_rows(G, h)
     try:
         V, method, reason = _enumerate(G, h / s, method, tol)
-    except ValueError as exc:
+    except PolyhedronError as exc:
         raise LimbInputError(f"limb '{limb}': {exc}") from None
     return V * s, method, reason
 
 
 def _enumerate(G: np.ndarray, h: np.ndarray, method: str, tol: float) -> tuple:
-    """:func:`enumerate_vertices` on unit rows with O(1) offsets; ValueError if unbounded."""
+    """:func:`enumerate_vertices` on unit rows with O(1) offsets; raise if unbounded."""
     if method == "cdd":
         try:
             V = _vertices_cdd(G, h, tol)

@@ -35,7 +35,7 @@ from functools import cache
 
 import numpy as np
 
-from fallctl.errors import ModelError, SingularLimbError
+from fallctl.errors import DegenerateZonotopeError, ModelError
 from fallctl.maths.polytope.force_map import as_limb_array
 from fallctl.maths.polytope.vertices import VERTEX_TOL, cross_rows, strict_upper
 
@@ -47,21 +47,6 @@ DUPLICATE_NORMAL_TOL = 1e-10
 
 DEGENERATE_TOL = 1e-6
 """Smallest accepted ratio sigma_3 / sigma_1 of the (merged) generator matrix [-]."""
-
-
-class DegenerateZonotopeError(SingularLimbError):
-    """The torque zonotope of a limb is flat (generators of rank < 3, eq. 11 undefined)."""
-
-    def __init__(self, limb: str, ratio: float, threshold: float):
-        self.limb = limb
-        self.condition_number = 1.0 / ratio if ratio > 0.0 else float("inf")
-        self.threshold = 1.0 / threshold
-        Exception.__init__(
-            self,
-            f"limb '{limb}': torque zonotope (eq. 11) is degenerate: generators of C_c have "
-            f"sigma_3 / sigma_1 = {ratio:.3g} < {threshold:.3g} (rank < 3, all coplanar or "
-            "collinear); the torque-limited polytope is not defined in this pose",
-        )
 
 
 @dataclass(frozen=True)

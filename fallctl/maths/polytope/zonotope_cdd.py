@@ -17,6 +17,7 @@ import cdd
 import numpy as np
 from scipy.optimize import linprog
 
+from fallctl.errors import PolyhedronError
 from fallctl.maths.polytope.vertices import enumerate_vertices
 from fallctl.maths.polytope.zonotope import (
     ZonotopeHrep,
@@ -33,12 +34,12 @@ def _cdd_points_to_hrep(X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     mat = cdd.matrix_from_array(arr, rep_type=cdd.RepType.GENERATOR)
     out = cdd.copy_inequalities(cdd.polyhedron_from_matrix(mat))
     if out.lin_set:
-        raise ValueError(f"cdd found {len(out.lin_set)} equalities (flat point set)")
+        raise PolyhedronError(f"cdd found {len(out.lin_set)} equalities (flat point set)")
     arr = np.array(out.array, dtype=float).reshape(-1, 4)
     A, b = -arr[:, 1:], arr[:, 0]  # cdd rows: b + a.x >= 0
     norm = np.linalg.norm(A, axis=1)
     if np.any(norm < 1e-12):
-        raise ValueError("cdd returned a row with a zero normal")
+        raise PolyhedronError("cdd returned a row with a zero normal")
     A, b = A / norm[:, None], b / norm
     same = (A @ A.T > 1.0 - 1e-12) & (np.abs(b[:, None] - b[None, :]) < 1e-9)
     keep = ~np.triu(same, 1).any(axis=0)

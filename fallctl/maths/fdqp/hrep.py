@@ -1,0 +1,139 @@
+r"""The FDQP in H-representation: forces in scaled limb polytopes (eq. 22-27, exact).
+
+Samy et al. 2017 write eq. 22-27 over vertex weights alpha^g_c,i, alpha^a_c,i >= 0 with
+sum_i alpha^g_c,i + alpha^a_c,i <= 1. With lambda_c = sum_i alpha^g_c,i and
+mu_c = sum_i alpha^a_c,i, f_g,c = sum_i alpha^g_c,i v_c,i is lambda_c times a convex
+combination of the vertices, and conversely any f in lambda_c P_c is such a sum, so the
+same problem reads
+
+.. math::
+
+    \sum_c f_{g,c} = -M g \quad (22), \qquad \sum_c f_{a,c} = -k M \dot s_0 \quad (23),
+
+    G_c f_{g,c} \le \lambda_c h_c, \quad G_c f_{a,c} \le \mu_c h_c, \quad
+    \lambda_c + \mu_c \le 1 \quad (24), \quad \lambda_c, \mu_c \ge 0 \quad (25, 26),
+    \quad 0 \le k \le k_{max} \quad (27),
+
+since lambda P_c = {f : G_c f <= lambda h_c} for lambda > 0, and for lambda = 0 both sides
+are {0} (P_c is bounded, so G_c f <= 0 only at f = 0). The limb's total force then lies in
+(lambda_c + mu_c) P_c, which is inside P_c exactly because the origin is in every P_c (the
+friction pyramid's apex, inside the torque zonotope when ``origin_in_zonotope``): this is
+what eq. 24's <= means in both forms. Eq. 28's costs are already on the forces.
+
+For 4 limbs the program has 33 variables (3 + 3 forces, lambda_c, mu_c per limb, k), against
+2 n + 7 = 261 over the ~31-34 vertices per limb of the robot's polytopes. Forces are
+scaled, x_g,c = f_g,c / s_g and x_a,c = f_a,c / s_a with s_g = M |g| and
+s_a = k_ref M |sdot0| (the vertex form's row scales), so that the solver's tolerances are
+relative and eq. 28's terms are |x_g,a - x_g,b|^2 and |x_a,a - x_a,b|^2. Departure from the
+vertex form: its regulariser w_alpha |alpha|^2 has no H-form counterpart; here it is
+w_alpha (lambda_c^2 + mu_c^2), the same penalty on how much of each polytope is used.
+Each limb owns ``cap`` facet-row slots per block; unused rows are 0 <= 0.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.solvers import MathematicalProgram
+
+__all__ = ["HrepProgram"]
+
+
+class HrepProgram:
+    """Eq. 22-27 in H-form over x = [x_g (3L), x_a (3L), lambda (L), mu (L), k].
+
+    Parameters
+    ----------
+    caps : tuple of int
+        Facet-row slots per limb (>= its number of facets).
+    weights : tuple of float or None
+        ``(w_alpha, w_g, w_a, w_k / k_ref)`` for the balance QP with its pairs, None for the
+        max-k LP (cost -k).
+    pairs : tuple
+        (a, b) limb indices of the gravity and momentum balance terms, None when skipped.
+    """
+
+    def __init__(self, caps: tuple[int, ...], weights=None, pairs=(None, None)):
+        self.caps = caps
+        n_limbs = self.n_limbs = len(caps)
+        self.row_offsets = np.concatenate([[0], np.cumsum(caps)[:-1]]).astype(int)
+        self.k_index = 8 * n_limbs
+        nx = self.k_index + 1
+        self.prog = MathematicalProgram()
+        self.x = self.prog.NewContinuousVariables(nx, "x")
+        self.A_eq = np.zeros((6, nx), order="F")
+        for j in range(n_limbs):
+            self.A_eq[:3, 3 * j : 3 * j + 3] = self.A_eq[
+                3:, 3 * (n_limbs + j) : 3 * (n_limbs + j) + 3
+            ] = np.eye(3)
+        self.eq = self.prog.AddLinearEqualityConstraint(self.A_eq, np.zeros(6), self.x)
+        rows = 2 * int(sum(caps))
+        self.A_in = np.zeros((rows, nx), order="F")
+        self.facets = self.prog.AddLinearConstraint(
+            self.A_in, np.full(rows, -np.inf), np.zeros(rows), self.x
+        )
+        A24 = np.hstack([np.eye(n_limbs), np.eye(n_limbs)])
+        self.prog.AddLinearConstraint(
+            A24, np.full(n_limbs, -np.inf), np.ones(n_limbs), self.x[6 * n_limbs : 8 * n_limbs]
+        )
+        self.box = self.prog.AddBoundingBoxConstraint(
+            np.zeros(2 * n_limbs + 1), np.full(2 * n_limbs + 1, np.inf), self.x[6 * n_limbs :]
+        )
+        if weights is None:
+            self.prog.AddLinearCost(-np.eye(nx)[-1], 0.0, self.x)
+        else:
+            self.Q, self.q = _balance_cost(n_limbs, weights, pairs)
+            self.prog.AddQuadraticCost(self.Q, self.q, self.x, is_convex=True)
+
+    def write(self, inputs, s_g, s_a, k_lb, k_ub, pairs=None) -> None:
+        """Write eq. 22-23's right side and k column, the facets of each P_c, k's bounds."""
+        n_limbs, M = self.n_limbs, inputs.M
+        self.A_eq[3:, self.k_index] = M * inputs.sdot0 / s_a
+        b = np.zeros(6)
+        b[:3] = -M * inputs.g / s_g
+        self.eq.evaluator().UpdateCoefficients(self.A_eq, b)
+        A = self.A_in
+        A[:] = 0.0
+        for j, (o, G, h) in enumerate(zip(self.row_offsets, inputs.G_c, inputs.h_c, strict=True)):
+            m, o_a = len(h), o + sum(self.caps)
+            A[o : o + m, 3 * j : 3 * j + 3] = G
+            A[o : o + m, 6 * n_limbs + j] = -h / s_g
+            A[o_a : o_a + m, 3 * (n_limbs + j) : 3 * (n_limbs + j) + 3] = G
+            A[o_a : o_a + m, 7 * n_limbs + j] = -h / s_a
+        rows = len(A)
+        self.facets.evaluator().UpdateCoefficients(A, np.full(rows, -np.inf), np.zeros(rows))
+        lb = np.zeros(2 * n_limbs + 1)
+        ub = np.full(2 * n_limbs + 1, np.inf)
+        lb[-1], ub[-1] = k_lb, k_ub
+        self.box.evaluator().set_bounds(lb, ub)
+
+    def unpack(self, x, inputs, s_g: float, s_a: float) -> dict:
+        """Forces [N] and capacity fractions of each limb from a solution x."""
+        L = self.n_limbs
+        out = {"f_g": {}, "f_a": {}, "lambda_c": {}, "mu_c": {}, "alpha_g": {}, "alpha_a": {}}
+        for j, c in enumerate(inputs.limbs):
+            out["f_g"][c] = s_g * x[3 * j : 3 * j + 3]
+            out["f_a"][c] = s_a * x[3 * (L + j) : 3 * (L + j) + 3]
+            out["lambda_c"][c], out["mu_c"][c] = float(x[6 * L + j]), float(x[7 * L + j])
+            out["alpha_g"][c] = out["alpha_a"][c] = np.empty(0)  # no vertex weights here
+        return out
+
+
+def _balance_cost(n_limbs: int, weights, pairs):
+    """Hessian and linear term of eq. 28 (scaled) plus w_alpha (lambda^2 + mu^2)."""
+    w_alpha, w_g, w_a, w_k = weights
+    nx = 8 * n_limbs + 1
+    Q = np.zeros((nx, nx))
+    for w, pair, shift in ((w_g, pairs[0], 0), (w_a, pairs[1], 3 * n_limbs)):
+        if pair is None:
+            continue
+        a, b = (shift + 3 * j for j in pair)
+        for i in range(3):  # w |x_a - x_b|^2
+            Q[a + i, a + i] += 2 * w
+            Q[b + i, b + i] += 2 * w
+            Q[a + i, b + i] -= 2 * w
+            Q[b + i, a + i] -= 2 * w
+    idx = np.arange(6 * n_limbs, 8 * n_limbs)
+    Q[idx, idx] += 2 * w_alpha
+    q = np.zeros(nx)
+    q[-1] = -w_k
+    return Q, q
