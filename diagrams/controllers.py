@@ -206,6 +206,8 @@ def _adaptive_summary(extras, context, logs, robot) -> dict:
                 "stop_time_s": p.t_stop,
             }
         )
+        lmpc = extras["lmpc"]
+        out.update(lmpc.deadline_summary(lmpc.GetMyContextFromRoot(context)))
     else:
         out["stop_time_s"] = s.t_rest
     return out

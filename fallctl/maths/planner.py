@@ -218,3 +218,26 @@ def nearest_surfaces(
         c: min(surfaces.values(), key=lambda s: abs(float(s.signed_distance(snapshot.p_ee[c]))))
         for c in limbs
     }
+
+
+def deadline_stats(step_times_s: np.ndarray, period_s: float) -> dict:
+    """Median, p99 and max [ms] of planning-step wall times, and the steps over the period.
+
+    Parameters
+    ----------
+    step_times_s : (n,) array
+        [s] Wall time of each planning step.
+    period_s : float
+        [s] The MPC period (the deadline of a step).
+    """
+    times = np.asarray(step_times_s, dtype=float)
+    if times.size == 0:
+        return {"planner_steps": 0, "planner_steps_over_period": 0}
+    return {
+        "planner_steps": int(times.size),
+        "planner_step_time_p50_ms": float(np.median(times) * 1e3),
+        "planner_step_time_p99_ms": float(np.percentile(times, 99) * 1e3),
+        "planner_step_time_max_ms": float(times.max() * 1e3),
+        "planner_period_ms": float(period_s * 1e3),
+        "planner_steps_over_period": int(np.sum(times > period_s)),
+    }

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import copy
 import logging
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -17,7 +18,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem
 
 from fallctl.maths.lmpc.recombine import CoMTrajectory
-from fallctl.maths.planner import ReducedModelPlanner, nearest_surfaces
+from fallctl.maths.planner import ReducedModelPlanner, deadline_stats, nearest_surfaces
 from fallctl.model.spec import LIMB_NAMES
 
 log = logging.getLogger("fallctl.planner")
@@ -87,8 +88,9 @@ class FdqpSystem(LeafSystem):
 class PlannerState:
     """The LMPC system's state.
 
-    The current plan, the last distribution's k and shares, the stop, and the event
-    counts; kept small, since Drake copies it at every update.
+    The current plan, the last distribution's k and shares, the stop, the event counts,
+    and the wall time [s] of every planning step (``step_times``; ``n_overruns`` of them
+    exceeded the MPC period); kept small, since Drake copies it at every update.
     """
 
     trajectory: CoMTrajectory | None = None
@@ -102,6 +104,9 @@ class PlannerState:
     n_plans: int = 0
     n_fallbacks: int = 0
     events: list = field(default_factory=list)
+    step_times: tuple = ()
+    n_overruns: int = 0
+    n_overrun_holds: int = 0
 
 
 class LmpcSystem(LeafSystem):
@@ -113,6 +118,13 @@ class LmpcSystem(LeafSystem):
     CoM speed falls below ``v_stop`` [m/s] it stops and holds a set-point at the CoM
     position of that instant.
 
+    Deadline accounting: every step times itself (wall time of the update, which pulls the
+    polytopes and the FDQP, or the sum of the stage timings if larger); a step longer than
+    ``period`` is an overrun, counted and logged. The simulated clock waits for a late
+    step, so by default its plan is used (deterministic results); with
+    ``hold_on_overrun`` it is dropped and the last plan held, as a real-time controller
+    whose new plan misses its deadline would do (results then depend on the machine).
+
     Input ports: ``planner.distribution``, ``dynamics.snapshot``, ``impact.launched``.
     Output ports: ``planner.com_ref`` (9: s [m], sdot [m/s], sddot [m/s^2] at the current
     time), ``planner.status`` (4: has plan, stopped, fallbacks, k [1/s]),
@@ -121,9 +133,16 @@ class LmpcSystem(LeafSystem):
     and recombination times [s]).
     """
 
-    def __init__(self, planner: ReducedModelPlanner, period: float, v_stop: float):
+    def __init__(
+        self,
+        planner: ReducedModelPlanner,
+        period: float,
+        v_stop: float,
+        hold_on_overrun: bool = False,
+    ):
         super().__init__()
         self._planner, self._v_stop = planner, v_stop
+        self._period, self._hold_on_overrun = period, hold_on_overrun
         self._dist = self.DeclareAbstractInputPort("planner.distribution", AbstractValue.Make(None))
         self._snap = self.DeclareAbstractInputPort("dynamics.snapshot", AbstractValue.Make(None))
         self._launched = self.DeclareVectorInputPort("impact.launched", 1)
@@ -148,7 +167,18 @@ class LmpcSystem(LeafSystem):
         """The state of a context of this system."""
         return context.get_abstract_state(0).get_value()
 
+    def deadline_summary(self, context) -> dict:
+        """Planning-step wall times and overruns of a context of this system (ms, counts)."""
+        s = self.planner_state(context)
+        out = deadline_stats(np.asarray(s.step_times), self._period)
+        out["planner_overrun_action"] = (
+            "held the last plan" if self._hold_on_overrun else "used the late plan (simulated)"
+        )
+        out["planner_overrun_holds"] = s.n_overrun_holds
+        return out
+
     def _update(self, context, state):
+        t_start = time.perf_counter()
         old: PlannerState = context.get_abstract_state(0).get_value()
         if old.stopped or self._launched.Eval(context)[0] < 0.5:
             return
@@ -173,11 +203,25 @@ class LmpcSystem(LeafSystem):
         new.times = np.array(
             [step.timings.get(k, 0.0) for k in ("polytopes", "fdqp", "lmpc", "recombine")]
         )
-        if step.success:
+        wall = max(time.perf_counter() - t_start, float(new.times.sum()))
+        new.step_times = old.step_times + (wall,)
+        late = wall > self._period
+        if late:
+            new.n_overruns += 1
+            log.warning(
+                "t = %.3f s: planning step took %.1f ms > the %.1f ms period%s",
+                t,
+                wall * 1e3,
+                self._period * 1e3,
+                "; holding the last plan" if self._hold_on_overrun else "",
+            )
+        if step.success and not (late and self._hold_on_overrun and old.trajectory is not None):
             new.trajectory = step.trajectory
             new.n_plans += 1
             if new.t_first_plan is None:
                 new.t_first_plan = t
+        elif step.success:
+            new.n_overrun_holds += 1
         else:
             new.n_fallbacks += 1
             if len(old.events) < 20:
