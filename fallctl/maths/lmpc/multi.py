@@ -172,7 +172,7 @@ class LimbMpcSet:
         self.limbs = tuple(limbs)
         self.mode = _check_mode(mode)
         self._mpcs = {limb: LimbMpc(M, self.config, limb) for limb in self.limbs}
-        self._stacked: StackedLmpc | None = None
+        self._stacked: dict[tuple[str, ...], StackedLmpc] = {}  # one per set of limbs
         self._pool: ThreadPoolExecutor | None = None
         self._M, self._max_workers = float(M), int(max_workers)
 
@@ -184,8 +184,8 @@ class LimbMpcSet:
         """Forget all previous plans."""
         for mpc in self._mpcs.values():
             mpc.reset()
-        if self._stacked is not None:
-            self._stacked.reset()
+        for stacked in self._stacked.values():
+            stacked.reset()
 
     def close(self) -> None:
         """Shut the thread pool down."""
@@ -201,18 +201,19 @@ class LimbMpcSet:
         Parameters
         ----------
         problems : sequence of LimbProblem
-            One per limb (names among ``limbs``; ``"stacked"`` needs all, in order).
+            One per limb (names among ``limbs``; ``"stacked"`` keeps one program per set).
         mode : str, optional
             Overrides the default mode.
         warm_start : bool
             Start from the shifted previous plans.
         """
         mode = _check_mode(mode or self.mode)
-        if mode == "stacked":
-            if self._stacked is None:
-                self._stacked = StackedLmpc(self._M, self.limbs, self.config)
-            return self._stacked.solve(problems, warm_start)
         names = [p.limb for p in problems]
+        if mode == "stacked":
+            key = tuple(names)
+            if key not in self._stacked:
+                self._stacked[key] = StackedLmpc(self._M, key, self.config)
+            return self._stacked[key].solve(problems, warm_start)
         if len(set(names)) != len(names) or not set(names) <= set(self._mpcs):
             raise ScenarioError(f"LMPC set: limbs {names} must be distinct, among {self.limbs}")
         if mode == "sequential":
