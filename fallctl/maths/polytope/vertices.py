@@ -158,7 +158,10 @@ def clip_lines(G: np.ndarray, h: np.ndarray, P: np.ndarray, U: np.ndarray, tol: 
     # An extreme point lies on planes of rank 3; an end point whose tight planes have rank 2
     # is a rounding artefact on an edge (next to thin facets). With M = sum n n^T over the
     # tight rows (trace = their count), det(M) / trace^2 bounds lambda_min(M) from below.
-    M = np.einsum("mk,mi,mj->kij", T, G, G)
+    # As T^T (G_i G_j per row): a three-operand einsum took 121 of clip_lines' 166 us on
+    # the robot's polytopes (46 rows, 34 lines), this product 2 us.
+    outer = (G[:, :, None] * G[:, None, :]).reshape(len(G), 9)
+    M = (T.T @ outer).reshape(-1, 3, 3)
     rank3 = np.linalg.det(M) > tol * tol * T.sum(axis=0) ** 2
     return _unique_points(X[rank3], tol)
 
