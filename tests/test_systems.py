@@ -234,3 +234,28 @@ def test_lmpc_stops_under_the_rest_speed(wall_impact, distribution_step):
     run_ticks(lmpc, context, 2, MPC_PERIOD_S)
     assert LmpcSystem.planner_state(context).n_plans == 1
     assert out(lmpc, context, "planner.status")[1] == 1.0
+
+
+@pytest.mark.parametrize("hold", [False, True])
+def test_lmpc_times_every_step_and_holds_on_overrun(wall_impact, distribution_step, hold):
+    """Four planning steps, each timed; with a deadline no step can meet (1 ns) and
+    ``hold_on_overrun``, only the first plan (no plan before it) is used."""
+    robot, snap, _ = wall_impact
+    deadline = 1e-9 if hold else None
+    lmpc = LmpcSystem(ReducedModelPlanner(robot), MPC_PERIOD_S, REST_SPEED_MPS, hold, deadline)
+    context = lmpc.CreateDefaultContext()
+    fix_lmpc_inputs(lmpc, context, distribution_step, snap)
+    run_ticks(lmpc, context, 4, MPC_PERIOD_S)
+    state = LmpcSystem.planner_state(context)
+    assert len(state.step_times) == 4 and min(state.step_times) > 0.0
+    assert state.n_fallbacks == 0
+    summary = lmpc.deadline_summary(context)
+    assert summary["planner_steps"] == 4
+    assert summary["planner_step_time_p50_ms"] <= summary["planner_step_time_max_ms"]
+    over = int(np.sum(np.asarray(state.step_times) > (deadline or MPC_PERIOD_S)))
+    assert summary["planner_steps_over_period"] == state.n_overruns == over
+    if hold:
+        assert state.n_overruns == 4 and state.n_plans == 1 and state.n_overrun_holds == 3
+        assert state.trajectory is not None and "held" in summary["planner_overrun_action"]
+    else:
+        assert state.n_plans == 4 and state.n_overrun_holds == 0

@@ -120,10 +120,11 @@ class LmpcSystem(LeafSystem):
 
     Deadline accounting: every step times itself (wall time of the update, which pulls the
     polytopes and the FDQP, or the sum of the stage timings if larger); a step longer than
-    ``period`` is an overrun, counted and logged. The simulated clock waits for a late
-    step, so by default its plan is used (deterministic results); with
-    ``hold_on_overrun`` it is dropped and the last plan held, as a real-time controller
-    whose new plan misses its deadline would do (results then depend on the machine).
+    ``deadline_s`` [s] (default: ``period``) is an overrun, counted and logged. The
+    simulated clock waits for a late step, so by default its plan is used (deterministic
+    results); with ``hold_on_overrun`` it is dropped and the last plan held, as a real-time
+    controller whose new plan misses its deadline would do (results then depend on the
+    machine).
 
     Input ports: ``planner.distribution``, ``dynamics.snapshot``, ``impact.launched``.
     Output ports: ``planner.com_ref`` (9: s [m], sdot [m/s], sddot [m/s^2] at the current
@@ -139,10 +140,12 @@ class LmpcSystem(LeafSystem):
         period: float,
         v_stop: float,
         hold_on_overrun: bool = False,
+        deadline_s: float | None = None,
     ):
         super().__init__()
         self._planner, self._v_stop = planner, v_stop
-        self._period, self._hold_on_overrun = period, hold_on_overrun
+        self._period = period if deadline_s is None else deadline_s
+        self._hold_on_overrun = hold_on_overrun
         self._dist = self.DeclareAbstractInputPort("planner.distribution", AbstractValue.Make(None))
         self._snap = self.DeclareAbstractInputPort("dynamics.snapshot", AbstractValue.Make(None))
         self._launched = self.DeclareVectorInputPort("impact.launched", 1)
