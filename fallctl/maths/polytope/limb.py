@@ -286,17 +286,7 @@ def limb_polytope(
         )
     rays = friction_pyramid_edges(mu, E_c)
     outer = np.concatenate((np.zeros((1, 3)), rays * (cap * np.sqrt(1.0 + 2.0 * mu * mu))))
-    lines = None
-    if zon.method == "closed_form":
-        A, B = zonotope_edges(zon)
-        # An edge with both ends beyond one plane of the capped pyramid cannot meet eq. 13.
-        Q = np.concatenate((G_f / np.sqrt(1.0 + mu * mu), normal[None]))
-        q = np.array([0.0, 0.0, 0.0, 0.0, cap]) + VERTEX_TOL * float(np.abs(zon.h_act).max())
-        away = ((A @ Q.T > q) & (B @ Q.T > q)).any(axis=1)
-        A, B = A[~away], B[~away]
-        U = B - A
-        U /= np.sqrt(np.einsum("ij,ij->i", U, U))[:, None]
-        lines = (np.concatenate((A, np.zeros((4, 3)))), np.concatenate((U, rays)))
+    lines = _edge_lines(zon, G_f, rays, normal, cap, mu) if zon.method == "closed_form" else None
     inter = _intersect(zon.G_act, zon.h_act, G_f, np.zeros(4), limb, outer, lines, VERTEX_TOL)
     return LimbPolytope(
         limb=limb,
@@ -315,3 +305,20 @@ def limb_polytope(
         vertex_method=inter.vertex_method,
         vertex_fallback_reason=inter.vertex_fallback_reason,
     )
+
+
+def _edge_lines(zon, G_f, rays, normal, cap: float, mu: float):
+    """Lines (points [N], unit directions) carrying every edge of eq. 13.
+
+    The zonotope's edges that can meet the pyramid capped at ``cap`` [N], and the
+    pyramid's 4 edges from its apex.
+    """
+    A, B = zonotope_edges(zon)
+    # An edge with both ends beyond one plane of the capped pyramid cannot meet eq. 13.
+    Q = np.concatenate((G_f / np.sqrt(1.0 + mu * mu), normal[None]))
+    q = np.array([0.0, 0.0, 0.0, 0.0, cap]) + VERTEX_TOL * float(np.abs(zon.h_act).max())
+    away = ((A @ Q.T > q) & (B @ Q.T > q)).any(axis=1)
+    A, B = A[~away], B[~away]
+    U = B - A
+    U /= np.sqrt(np.einsum("ij,ij->i", U, U))[:, None]
+    return np.concatenate((A, np.zeros((4, 3)))), np.concatenate((U, rays))
