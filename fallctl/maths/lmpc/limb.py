@@ -184,8 +184,8 @@ class LimbMpc:
 
     def linear_term(self, problem: LimbProblem) -> np.ndarray:
         """Return l (3N,) [1/N] of ``U^T Q U + 2 l^T U`` from the cost functions (eq. 36)."""
-        x0 = np.r_[problem.s0, problem.sdot0_c]
-        x_t = np.r_[problem.s0, np.zeros(3)]
+        x0 = np.concatenate((problem.s0, problem.sdot0_c))
+        x_t = np.concatenate((problem.s0, np.zeros(3)))
         _, l_x = self._state_cost(self.ps, x0, problem.g_c, x_t, self._w_x)
         _, l_u = control_cost(self.config.N, self.config.w_u, -self.M * problem.g_c)
         return l_x + l_u
@@ -201,7 +201,7 @@ class LimbMpc:
         ub = np.tile(h, self.config.N)
         A = self._pattern(G.shape[0]).fill([G])
         self._con.evaluator().UpdateCoefficients(A, np.full_like(ub, -np.inf), ub)
-        lin = self.L @ np.r_[problem.s0, problem.sdot0_c, problem.g_c]
+        lin = self.L @ np.concatenate((problem.s0, problem.sdot0_c, problem.g_c))
         scale = 2.0 * self.cost_scale
         self._cost.evaluator().UpdateCoefficients(scale * self.Q, scale * lin, 0.0, True)
 
@@ -209,7 +209,7 @@ class LimbMpc:
         """Previous plan shifted by one step, its last force repeated (None if cold)."""
         if self._U_prev is None:
             return None
-        return np.r_[self._U_prev[3:], self._U_prev[-3:]]
+        return np.concatenate((self._U_prev[3:], self._U_prev[-3:]))
 
     def solve(self, problem: LimbProblem, warm_start: bool = True) -> LimbResult:
         """Update the program with ``problem``, solve it with OSQP and check the plan.
@@ -266,7 +266,7 @@ def finish_result(
             f"limb '{problem.limb}': polytope violated by {violation:.3g} N "
             f"(> violation_tol {config.violation_tol:.3g} N)"
         )
-    X = ps.predict(np.r_[problem.s0, problem.sdot0_c], U, problem.g_c)
+    X = ps.predict(np.concatenate((problem.s0, problem.sdot0_c)), U, problem.g_c)
     iterations = int(getattr(result.get_solver_details(), "iter", -1))
     return LimbResult(
         problem.limb, U, X, not reason, status, reason, time.perf_counter() - start,

@@ -111,7 +111,7 @@ class StackedLmpc:
         scale = 2.0 * self._parts[0].cost_scale
         b = np.concatenate(
             [
-                part.L @ np.r_[p.s0, p.sdot0_c, p.g_c]
+                part.L @ np.concatenate((p.s0, p.sdot0_c, p.g_c))
                 for part, p in zip(self._parts, problems, strict=True)
             ]
         )
@@ -119,7 +119,7 @@ class StackedLmpc:
         guess = None
         if warm_start and self._U_prev is not None:
             guess = np.concatenate(
-                [np.r_[U[3:], U[-3:]] for U in np.split(self._U_prev, len(problems))]
+                [np.concatenate((U[3:], U[-3:])) for U in np.split(self._U_prev, len(problems))]
             )
         result = self._solver.Solve(self._prog, guess, self._options)
         U_all = result.get_x_val()  # the program's only variables
