@@ -7,8 +7,12 @@ truncated by a box, hands box needles along the arm; vertices are jittered by 1 
 call, as the polytopes of a falling robot change from tick to tick. A second case trims the
 foot polytopes with random halfspaces and adds points to the hand needles to reach ~20 points
 per limb, the vertex count of the real torque-limited polytopes (the FDQP accepts any point
-set; interior points only add variables). "in solvers" is ForceDistribution.solve_time
-(coefficient updates + Solve calls); "update+solve" the whole ForceDistributionQP.solve call.
+set; interior points only add variables). Each case is solved over the vertices
+(``solve``, the paper's form) and over the facets of their convex hull (``solve_hrep``, the
+planner's form: 8 variables per limb instead of 2 per vertex, but 2 rows per facet; the
+robot's polytopes have 29-40 vertices and 22-31 facets, these synthetic cuts many more
+facets per vertex). "in solvers" is ForceDistribution.solve_time (coefficient updates +
+Solve calls); "update+solve" the whole call.
 """
 
 import argparse
@@ -20,7 +24,7 @@ import cdd
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from test_fdqp import frame, needle  # noqa: E402  (the tests' polytope fixtures)
+from test_fdqp import frame, halfspaces, needle  # noqa: E402  (the tests' polytope fixtures)
 
 from fallctl.maths.fdqp.distribution import FdqpConfig, ForceDistributionQP, max_absorbable_k  # noqa: E402
 
@@ -74,25 +78,33 @@ def run(case, n, rng):
         {c: v * (1 + 0.01 * rng.standard_normal(v.shape)) for c, v in case.items()}
         for _ in range(n)
     ]
+    facets = [halfspaces(V) for V in jitter]
     rows = {}
     for solver in ("two_stage", "clarabel"):
         cfg = FdqpConfig(solver=solver)
-        qp = ForceDistributionQP(cfg)
-        qp.solve(case, M, SDOT0)  # build and warm caches
-        upd, inner, ks = [], [], []
-        for V in jitter:
-            t = time.perf_counter()
-            r = qp.solve(V, M, SDOT0)
-            upd.append(time.perf_counter() - t)
-            inner.append(r.solve_time)
-            ks.append(r.k)
-        fresh = []
-        for V in jitter[: max(n // 3, 10)]:
-            t = time.perf_counter()
-            ForceDistributionQP(cfg).solve(V, M, SDOT0)
-            fresh.append(time.perf_counter() - t)
-        assert qp.n_builds == 1
-        rows[solver] = (stats(upd), stats(inner), stats(fresh), np.median(ks))
+        for form in ("vertex", "hrep"):
+            cases = jitter if form == "vertex" else facets
+
+            def solve(qp, data, form=form):
+                return (
+                    qp.solve(data, M, SDOT0) if form == "vertex" else qp.solve_hrep(data, M, SDOT0)
+                )
+
+            qp = ForceDistributionQP(cfg)
+            solve(qp, cases[0])  # build and warm caches
+            upd, inner, ks = [], [], []
+            for data in cases:
+                t = time.perf_counter()
+                r = solve(qp, data)
+                upd.append(time.perf_counter() - t)
+                inner.append(r.solve_time)
+                ks.append(r.k)
+            fresh = []
+            for data in cases[: max(n // 3, 10)]:
+                t = time.perf_counter()
+                solve(ForceDistributionQP(cfg), data)
+                fresh.append(time.perf_counter() - t)
+            rows[f"{solver}/{form}"] = (stats(upd), stats(inner), stats(fresh), np.median(ks))
     lp = []
     for V in jitter[: max(n // 3, 10)]:
         t = time.perf_counter()
@@ -111,19 +123,21 @@ def main():
         ("wall, ~20 vertices/limb", wall_case(6)),
     ):
         counts = {c: len(v) for c, v in case.items()}
+        facets = {c: len(h) for c, (_, h) in halfspaces(case).items()}
         rows, lp = run(case, args.n, rng)
-        print(f"\n{name} {counts}, n = {args.n}; times in ms (median / p99)")
+        print(f"\n{name} {counts}, facets {facets}, n = {args.n}; times in ms (median / p99)")
         print(
-            f"{'solver':<10} {'update+solve':>16} {'in solvers':>16} {'fresh build':>16} "
+            f"{'solver/form':<18} {'update+solve':>16} {'in solvers':>16} {'fresh build':>16} "
             f"{'fresh/upd':>9}  k [1/s]"
         )
         for solver, (upd, inner, fresh, k) in rows.items():
             print(
-                f"{solver:<10} {upd[0]:7.3f} / {upd[1]:6.3f} {inner[0]:7.3f} / {inner[1]:6.3f} "
+                f"{solver:<18} {upd[0]:7.3f} / {upd[1]:6.3f} {inner[0]:7.3f} / {inner[1]:6.3f} "
                 f"{fresh[0]:7.3f} / {fresh[1]:6.3f} {fresh[0] / upd[0]:9.2f}  {k:.3f}"
             )
-        ratio = rows["two_stage"][0][0] / rows["clarabel"][0][0]
-        print(f"two_stage / clarabel (median update+solve): {ratio:.2f}")
+        for solver in ("two_stage", "clarabel"):
+            ratio = rows[f"{solver}/hrep"][0][0] / rows[f"{solver}/vertex"][0][0]
+            print(f"{solver}: H-form / vertex form (median update+solve): {ratio:.2f}")
         print(f"max_absorbable_k (fresh LP, Clp): {lp[0]:.3f} / {lp[1]:.3f}")
 
 
