@@ -37,7 +37,9 @@ class PlannerConfig:
     ``polytope_method``: "closed_form" (default) or "cdd" (the paper's path);
     ``max_condition``: largest accepted cond(J_c) [-]; ``fdqp_form``: "hrep" (default, the
     facets, 33 variables for 4 limbs) or "vertex" (the paper's vertex weights, ~261
-    variables; same k and shares, see `fallctl.maths.fdqp.hrep`); ``lmpc_mode``:
+    variables; the same k, and the same shares except along eq. 28's flat directions,
+    where the tie-break differs: on the paper's fall the time to rest after impact is
+    0.969 s with "hrep", 0.857 s with "vertex", see `fallctl.maths.fdqp.hrep`); ``lmpc_mode``:
     "sequential", "threads" or "stacked"; ``v_stop`` [m/s]: the stopping criterion (paper:
     1 cm/s).
     """

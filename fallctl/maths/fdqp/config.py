@@ -21,6 +21,9 @@ class FdqpConfig:
       - w_k k / k_ref  +  w_alpha |alpha|^2
 
     with f^g_c = sum_i alpha^g_c,i v_c,i, f^a_c likewise, and |sdot0| floored at min_speed.
+    In the H-form (`fallctl.maths.fdqp.hrep`) the last term is w_alpha sum_c lambda_c^2 +
+    mu_c^2, the fractions of each polytope used: the two forms then differ only along
+    eq. 28's flat directions.
 
     Attributes
     ----------

@@ -24,10 +24,23 @@ For 4 limbs the program has 33 variables (3 + 3 forces, lambda_c, mu_c per limb,
 2 n + 7 = 261 over the ~31-34 vertices per limb of the robot's polytopes. Forces are
 scaled, x_g,c = f_g,c / s_g and x_a,c = f_a,c / s_a with s_g = M |g| and
 s_a = k_ref M |sdot0| (the vertex form's row scales), so that the solver's tolerances are
-relative and eq. 28's terms are |x_g,a - x_g,b|^2 and |x_a,a - x_a,b|^2. Departure from the
-vertex form: its regulariser w_alpha |alpha|^2 has no H-form counterpart; here it is
+relative and eq. 28's terms are |x_g,a - x_g,b|^2 and |x_a,a - x_a,b|^2. Each limb owns
+``cap`` facet-row slots per block; unused rows are 0 <= 0.
+
+Departure from the vertex form: the paper's eq. 28 leaves the split unfixed along its flat
+directions (which limbs outside a balance pair carry gravity or braking), and fallctl's
+tie-break there differs between the forms. The vertex form's w_alpha |alpha|^2 has no
+H-form counterpart (it depends on how the vertices spread); here it is
 w_alpha (lambda_c^2 + mu_c^2), the same penalty on how much of each polytope is used.
-Each limb owns ``cap`` facet-row slots per block; unused rows are 0 <= 0.
+Measured on the 59 planning states of the paper's wall fall: k_lp agrees to 1e-6 and k to
+1.2e-4 relative, and at the impact (k = 30.77 1/s, LP max 32.39) every share agrees to
+2.5e-4 of k M |sdot0| (feet all vertical gravity, 191.5 N each, hands all the braking);
+but in the k = 0 steps after the CoM leaves the wall (t > 0.67 s) the hands' gravity
+shares differ by up to 16 % of M g. The closed loop then reaches 1 cm/s later: time to
+rest after impact 0.969 s against 0.857 s with the vertex form (impact, peak forces and
+torque ratio unchanged). The vertex form itself moves to 0.890 s with w_alpha = 1e-4
+instead of 1e-3, and a vertex-moment regulariser in the H-form gave 0.684 s: the time to
+rest is sensitive to this tie-break, which the paper does not define.
 """
 
 from __future__ import annotations
