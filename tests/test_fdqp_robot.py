@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 from scipy.optimize import linprog
 
+from fallctl.errors import ScenarioError
 from fallctl.maths.fdqp.distribution import ForceDistributionQP
-from fallctl.maths.planner import ReducedModelPlanner, nearest_surfaces
+from fallctl.maths.planner import PlannerConfig, ReducedModelPlanner, nearest_surfaces
 from fallctl.model.spec import LIMB_NAMES
 
 G = np.array([0.0, 0.0, -9.81])  # [m/s^2]
@@ -112,3 +113,17 @@ def test_robot_state_hrep_matches_vertex_form(impact_polytopes, scale):
             assert np.allclose(rh.f_a[c], rv.f_a[c], atol=1e-3 * rv.k * M), c
     else:
         assert rh.k == 0.0 and rh.degenerate_reason == "k_zero"
+
+
+def test_planner_solves_either_form_to_the_same_k(wall_impact):
+    """The planner's FDQP option: the H-form (default) and the paper's vertex form."""
+    robot, snap, surfaces = wall_impact
+    k = {}
+    for form in ("hrep", "vertex"):
+        planner = ReducedModelPlanner(robot, PlannerConfig(fdqp_form=form))
+        step = planner.plan(snap, LIMB_NAMES, nearest_surfaces(snap, surfaces), 0.7)
+        assert step.success and step.distribution.form == form, step.reason
+        k[form] = (step.distribution.k, step.distribution.k_lp)
+    assert k["hrep"] == pytest.approx(k["vertex"], rel=1e-4)
+    with pytest.raises(ScenarioError, match="fdqp_form"):
+        PlannerConfig(fdqp_form="cdd")
