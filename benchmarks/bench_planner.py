@@ -7,9 +7,9 @@ States are recorded every 15 ms from the impact of the paper's wall fall (adapti
 in the running diagram. Configurations (one planner each) are interleaved state by state,
 so that load from other processes falls on all of them alike:
 
-- ``before``: the FDQP over vertex weights (the paper's form, ~261 variables), LMPCs one
-  by one;
-- ``after``: the FDQP in H-form (33 variables), LMPCs one by one (the default);
+- ``before``: the FDQP over vertex weights (the paper's form, ~261 variables; the
+  default), LMPCs one by one;
+- ``after``: the FDQP in H-form (33 variables), LMPCs one by one (``fdqp_form: hrep``);
 - ``after+stacked``: the H-form FDQP and the four LMPCs as one stacked OSQP program.
 
 The numpy-only force map (no second OpenBLAS pool, see ``fallctl.maths.polytope.force_map``)
@@ -34,8 +34,8 @@ from fallctl.plant.scene import make_robot_index
 
 CONFIGS = {
     "before": PlannerConfig(fdqp_form="vertex"),
-    "after": PlannerConfig(),
-    "after+stacked": PlannerConfig(lmpc_mode="stacked"),
+    "after": PlannerConfig(fdqp_form="hrep"),
+    "after+stacked": PlannerConfig(fdqp_form="hrep", lmpc_mode="stacked"),
 }
 STAGES = ("polytopes", "fdqp", "lmpc", "recombine")
 PERIOD = 0.015  # [s]

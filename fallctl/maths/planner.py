@@ -35,19 +35,23 @@ class PlannerConfig:
     """Settings of the planning chain.
 
     ``polytope_method``: "closed_form" (default) or "cdd" (the paper's path);
-    ``max_condition``: largest accepted cond(J_c) [-]; ``fdqp_form``: "hrep" (default, the
-    facets, 33 variables for 4 limbs) or "vertex" (the paper's vertex weights, ~261
-    variables; the same k, and the same shares except along eq. 28's flat directions,
-    where the tie-break differs: on the paper's fall the time to rest after impact is
-    0.969 s with "hrep", 0.857 s with "vertex", see `fallctl.maths.fdqp.hrep`); ``lmpc_mode``:
-    "sequential", "threads" or "stacked"; ``v_stop`` [m/s]: the stopping criterion (paper:
-    1 cm/s).
+    ``max_condition``: largest accepted cond(J_c) [-]; ``fdqp_form``: "vertex" (default,
+    the paper's vertex weights, ~261 variables for 4 limbs) or "hrep" (the facets, 33
+    variables, FDQP 2.2 / 5.2 ms median / p99 instead of 4.3 / 24.7 ms on recorded fall
+    states). Both give the same k and the same shares except along eq. 28's flat
+    directions (at k = 0, once braking is impossible), where the tie-break differs: on the
+    paper's fall the time to rest after impact is 0.857 s with "vertex" and 0.969 s with
+    "hrep" (0.890 s with "vertex" at w_alpha = 1e-4: the figure is set by the tie-break,
+    not by eq. 22-28). "vertex" stays the default until the tie-break is settled, so that
+    speed is not bought with a different answer; see `fallctl.maths.fdqp.hrep`.
+    ``lmpc_mode``: "sequential", "threads" or "stacked"; ``v_stop`` [m/s]: the stopping
+    criterion (paper: 1 cm/s).
     """
 
     polytope_method: str = "closed_form"
     max_condition: float = DEFAULT_MAX_CONDITION
     fdqp: FdqpConfig = field(default_factory=FdqpConfig)
-    fdqp_form: str = "hrep"
+    fdqp_form: str = "vertex"
     lmpc: LmpcConfig = field(default_factory=LmpcConfig)
     lmpc_mode: str = "sequential"
     v_stop: float = 0.01
