@@ -3,7 +3,8 @@
 ``MakeFallDiagram(scenario, controller)`` returns a built diagram and the handles a script
 needs (the plant, the loggers, the initial state). The diagram owns the rates: the plant
 steps at ``scenario.plant.time_step_s`` (1 ms), the servos run at every plant step, the
-controllers at their own periods (5 ms, and 15 ms for the planner).
+controllers at their own periods (5 ms, and 15 ms for the planner). Building a diagram
+sets numpy's and scipy's OpenBLAS to one thread (``fallctl.diagrams.threads``).
 """
 
 from __future__ import annotations
@@ -13,14 +14,16 @@ from dataclasses import dataclass, field
 import numpy as np
 from pydrake.geometry import Meshcat, MeshcatVisualizer, MeshcatVisualizerParams, Role
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
+from pydrake.systems.primitives import LogVectorOutput, PassThrough, VectorLogSink
 
 from fallctl.config import Scenario
 from fallctl.diagrams.controllers import add_controller, check_controller
+from fallctl.diagrams.fall_logs import com_logs, contact_logs, push_log, torque_logs
+from fallctl.diagrams.threads import limit_blas_threads
 from fallctl.plant.scene import Scene, add_scene, initial_state
-from fallctl.systems.monitors import ComMonitor, ContactMonitor
+from fallctl.systems.monitors import ContactMonitor
 from fallctl.systems.push import PushSystem
-from fallctl.systems.servo import JointServo
+from fallctl.systems.servo import JointServo, ServoCommand
 
 # Logged signals: name -> (unit, description).
 SIGNALS = {
@@ -35,10 +38,11 @@ SIGNALS = {
     "com_velocity": ("m/s", "CoM velocity, world"),
     "com_momentum": ("kg m/s", "CoM linear momentum, world"),
     "push_force": ("N", "push force, world"),
+    "servo_command": ("rad, rad/s, N m/rad, N m s/rad, N m", "servo q_ref, v_ref, K, B, tau_ff"),
     "gains": ("N m/rad, N m s/rad", "whole-body QP stiffness K then damping B, table order"),
     "phase": ("1", "controller phase: 0 pre, 1 impact, 2 track, 3 rest"),
     "tau_qp": ("N m", "joint torques of the whole-body QP, table order"),
-    "qp_stats": ("s, 1, m/s^2", "QP solve time, success, contact residual"),
+    "qp_stats": ("s, 1, m/s^2, s", "QP solve time, success, contact residual, tick time"),
     "impact_launched": ("1", "1 once the impact is predicted (planner launched)"),
     "hand_clearance": ("m", "predicted clearance of lh, rh to the surfaces in 15 ms"),
     "com_ref": ("m, m/s, m/s^2", "planner CoM reference s, sdot, sddot"),
@@ -70,11 +74,24 @@ class FallDiagram:
         return context
 
     def logs(self, context) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-        """Every logged signal as (times [s], samples (T, k))."""
-        out = {}
+        """Every signal of ``SIGNALS`` as (times [s], samples (T, k)).
+
+        The loop records the state, the servo command and the contact summary at the plant
+        step; the other plant-rate signals are derived from them (``fall_logs``).
+        """
+        raw = {}
         for name, sink in self.loggers.items():
             log = sink.FindLog(context)
-            out[name] = (log.sample_times().copy(), log.data().T.copy())
+            raw[name] = (log.sample_times().copy(), log.data().T.copy())
+        plant = self.scene.plant
+        out = {"state": raw.pop("state")}
+        out.update(
+            torque_logs(out["state"], raw["servo_command"], self.scene.robot, plant.num_positions())
+        )
+        out.update(contact_logs(raw.pop("contact_summary")))
+        out.update(com_logs(out["state"], plant))
+        out["push_force"] = push_log(out["state"][0], self.push)
+        out.update(raw)
         return out
 
 
@@ -94,6 +111,7 @@ def MakeFallDiagram(
     """
     check_controller(controller)
     scenario.validate()
+    limit_blas_threads(1)
     builder = DiagramBuilder()
     scene = add_scene(builder, scenario, model_path)
     plant = scene.plant
@@ -115,11 +133,16 @@ def MakeFallDiagram(
         push.GetOutputPort("push.spatial_force"), plant.get_applied_spatial_force_input_port()
     )
 
+    n_joints = len(scene.robot.joint_names)
     servo = builder.AddNamedSystem(
         "servo", JointServo(scene.robot, plant.num_positions(), plant.num_velocities())
     )
     builder.Connect(plant.get_state_output_port(), servo.GetInputPort("robot.state"))
     builder.Connect(servo.GetOutputPort("robot.actuation"), plant.get_actuation_input_port())
+    # The controller's command reaches the servo through a (C++) pass-through, whose
+    # output a logger can read at every step without calling the controller again.
+    command = builder.AddNamedSystem("servo_command", PassThrough(ServoCommand.size(n_joints)))
+    builder.Connect(command.get_output_port(), servo.GetInputPort("servo.command"))
 
     contact = builder.AddNamedSystem(
         "contact_monitor",
@@ -128,8 +151,6 @@ def MakeFallDiagram(
     builder.Connect(
         plant.get_contact_results_output_port(), contact.GetInputPort("contact_results")
     )
-    com = builder.AddNamedSystem("com_monitor", ComMonitor(plant))
-    builder.Connect(plant.get_state_output_port(), com.GetInputPort("robot.state"))
 
     context = plant.CreateDefaultContext()
     plant.SetPositionsAndVelocities(context, x0)
@@ -139,23 +160,16 @@ def MakeFallDiagram(
         scene,
         scenario,
         x0,
-        servo.GetInputPort("servo.command"),
-        {"contact": contact, "com": com, "plant_context": context},
+        command.get_input_port(),
+        {"contact": contact, "plant_context": context},
     )
 
     period = log_period_s or scenario.plant.time_step_s
+    # Only these are logged at the plant step; FallDiagram.logs derives the rest.
     ports = {
         "state": plant.get_state_output_port(),
-        "tau_commanded": servo.GetOutputPort("robot.tau_commanded"),
-        "tau_applied": servo.GetOutputPort("robot.tau_applied"),
-        "limb_forces": contact.GetOutputPort("contact.limb_forces"),
-        "limb_touch": contact.GetOutputPort("contact.limb_touch"),
-        "wall_touch": contact.GetOutputPort("contact.wall_touch"),
-        "strike_forces": contact.GetOutputPort("contact.strike_forces"),
-        "com_position": com.GetOutputPort("com.position"),
-        "com_velocity": com.GetOutputPort("com.velocity"),
-        "com_momentum": com.GetOutputPort("com.momentum"),
-        "push_force": push.GetOutputPort("push.force_W"),
+        "servo_command": command.get_output_port(),
+        "contact_summary": contact.GetOutputPort("contact.summary"),
     }
     loggers = {name: LogVectorOutput(port, builder, period) for name, port in ports.items()}
     # Controller signals change at the control period; logging them at the plant step

@@ -4,6 +4,14 @@ A position-controlled robot applies tau = K (q_ref - q) + B (v_ref - v) + tau_ff
 servo rate, with gains and references set by a slower controller. Every fallctl controller
 (stiff PD, low PD, adaptive QP) therefore writes a :class:`ServoCommand` at its own period
 and this system turns it into torques, saturated at the model's limits, at every plant step.
+
+**Cost.** The servo is the one Python system the plant calls at every 1 ms step, and a
+Python output evaluated inside the plant step costs 50-130 us, most of it the call itself.
+So the plant pulls a single output (``robot.actuation``), the command is unpacked and
+checked once per command (a cache entry on the command input only, recomputed when the
+controller writes a new one, every 5 ms), and nothing is logged from here at 1 ms: the
+logged commanded torque is :func:`servo_law` applied after the run to the logged state and
+the logged command, the same function of the same samples (``fallctl.diagrams.wall_fall``).
 """
 
 from __future__ import annotations
@@ -47,13 +55,33 @@ class ServoCommand:
         return 5 * n_joints
 
 
+def servo_law(q, v, command) -> np.ndarray:
+    """The commanded torque before saturation, K (q_ref - q) + B (v_ref - v) + tau_ff [N m].
+
+    ``q`` [rad] and ``v`` [rad/s]: joint positions and rates, table order, shape (n,) or
+    (T, n); ``command``: packed :class:`ServoCommand` vectors, (5n,) or (T, 5n). The one
+    expression of the law, used in the loop and on the logs, so both give the same bits.
+    """
+    command = np.asarray(command, float)
+    n = command.shape[-1] // 5
+    q_ref, v_ref = command[..., :n], command[..., n : 2 * n]
+    K, B, tau_ff = command[..., 2 * n : 3 * n], command[..., 3 * n : 4 * n], command[..., 4 * n :]
+    return K * (q_ref - q) + B * (v_ref - v) + tau_ff
+
+
 class JointServo(LeafSystem):
     """tau = clip(K (q_ref - q) + B (v_ref - v) + tau_ff, -tau_max, tau_max).
 
     Input ports: ``robot.state`` (plant state [q; v]), ``servo.command`` (packed
     :class:`ServoCommand`). Output ports: ``robot.actuation`` (saturated, in the plant's
     actuation order), ``robot.tau_commanded`` (before saturation, table order) and
-    ``robot.tau_applied`` (saturated, table order).
+    ``robot.tau_applied`` (saturated, table order); the last two are for inspection and
+    tests, the diagram logs none of them.
+
+    Raises
+    ------
+    NonFiniteInputError
+        When the command or the plant state holds a NaN or an infinity, naming the joints.
     """
 
     def __init__(self, robot: RobotIndex, n_q: int, n_v: int):
@@ -62,14 +90,15 @@ class JointServo(LeafSystem):
         n = len(robot.joint_names)
         self._state = self.DeclareVectorInputPort("robot.state", n_q + n_v)
         self._command = self.DeclareVectorInputPort("servo.command", ServoCommand.size(n))
-        self._nq = n_q
-        # The three outputs share one evaluation of the law per plant step.
-        self._tau = self.DeclareCacheEntry(
-            "tau_commanded",
-            ValueProducer(lambda: AbstractValue.Make(np.zeros(n)), self._calc_tau),
-            prerequisites_of_calc={self._state.ticket(), self._command.ticket()},
+        self._v_index = n_q + np.asarray(robot.v_index)
+        self._q_index = np.asarray(robot.q_index)
+        self._tau_max = np.asarray(robot.tau_max, float)
+        self._checked = self.DeclareCacheEntry(
+            "checked_command",
+            ValueProducer(lambda: AbstractValue.Make(np.zeros(5 * n)), self._calc_checked),
+            prerequisites_of_calc={self._command.ticket()},
         )
-        deps = {self._tau.ticket()}
+        deps = {self._state.ticket(), self._checked.ticket()}
         self.DeclareVectorOutputPort(
             "robot.actuation", BasicVector(n), self._calc_actuation, prerequisites_of_calc=deps
         )
@@ -80,45 +109,35 @@ class JointServo(LeafSystem):
             "robot.tau_applied", BasicVector(n), self._calc_applied, prerequisites_of_calc=deps
         )
 
-    def _calc_tau(self, context, value):
-        value.set_value(self._law(context))
+    def _calc_checked(self, context, value):
+        command = np.array(self._command.Eval(context), float)
+        if not np.all(np.isfinite(command)):
+            self._raise_non_finite(context, np.isfinite(command).reshape(5, -1).all(axis=0))
+        value.set_value(command)
 
-    def _commanded(self, context) -> np.ndarray:
-        return self._tau.Eval(context)
+    def _raise_non_finite(self, context, finite_per_joint, source="servo command"):
+        bad = [self._robot.joint_names[i] for i in np.flatnonzero(~finite_per_joint)]
+        # Stop here with a clear message rather than let the plant's solver fail on
+        # NaN actuation a step later.
+        raise NonFiniteInputError(
+            f"t = {context.get_time():.4f} s: non-finite torque on {', '.join(bad[:5])}"
+            f"{' ...' if len(bad) > 5 else ''} (non-finite {source})"
+        )
 
     def _law(self, context) -> np.ndarray:
+        command = self._checked.Eval(context)
         x = self._state.Eval(context)
-        c = self._command.Eval(context)
-        n = len(self._robot.joint_names)
-        q = x[self._robot.q_index]
-        v = x[self._nq + self._robot.v_index]
-        q_ref, v_ref, K, B, tau_ff = (
-            c[:n],
-            c[n : 2 * n],
-            c[2 * n : 3 * n],
-            c[3 * n : 4 * n],
-            c[4 * n :],
-        )
-        tau = K * (q_ref - q) + B * (v_ref - v) + tau_ff
-        if not np.all(np.isfinite(tau)):
-            # Stop here with a clear message rather than let the plant's solver fail on
-            # NaN actuation a step later.
-            bad = [self._robot.joint_names[i] for i in np.flatnonzero(~np.isfinite(tau))]
-            source = "plant state" if not np.all(np.isfinite(x)) else "servo command"
-            raise NonFiniteInputError(
-                f"t = {context.get_time():.4f} s: non-finite torque on {', '.join(bad[:5])}"
-                f"{' ...' if len(bad) > 5 else ''} (non-finite {source})"
-            )
+        tau = servo_law(x[self._q_index], x[self._v_index], command)
+        if not np.isfinite(tau).all():
+            self._raise_non_finite(context, np.isfinite(tau), "plant state")
         return tau
 
     def _calc_commanded(self, context, output):
-        output.SetFromVector(self._commanded(context))
+        output.SetFromVector(self._law(context))
 
     def _calc_applied(self, context, output):
-        tau_max = self._robot.tau_max
-        output.SetFromVector(np.clip(self._commanded(context), -tau_max, tau_max))
+        output.SetFromVector(np.clip(self._law(context), -self._tau_max, self._tau_max))
 
     def _calc_actuation(self, context, output):
-        tau_max = self._robot.tau_max
-        tau = np.clip(self._commanded(context), -tau_max, tau_max)
+        tau = np.clip(self._law(context), -self._tau_max, self._tau_max)
         output.SetFromVector(self._robot.to_actuation(tau))
