@@ -49,7 +49,7 @@ def record(path: Path = CACHE, duration: float = 2.0) -> dict:
     data = {
         "snapshots": snapshots,
         "qp_calls": qp_calls,
-        "qp_args": (qp.nv, qp.jv, qp.tau_max, wbc.compliant, qp.P),
+        "qp_args": (qp.nv, qp.joint_v_index, qp.tau_max, wbc.compliant, qp.max_points),
         "surfaces": fall.scene.surfaces,
         "mu": fall.scenario.contact.mu,
     }

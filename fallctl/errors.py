@@ -144,3 +144,11 @@ class GravitySupportInfeasibleError(InfeasibleProblemError):
             program,
             result,
         )
+
+
+class WbqpInputError(FallctlError, ValueError):
+    """The whole-body QP was given an input it cannot use.
+
+    More contact points than the program's capacity, or a mass matrix that is not
+    positive definite. (A solve that fails is not an error: the result says so.)
+    """

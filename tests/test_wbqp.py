@@ -5,7 +5,7 @@ import pytest
 from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 
-from fallctl.maths.wbqp.qp import ContactPoint, Tasks, WholeBodyQP, pyramid_generators
+from fallctl.maths.wbqp.qp import ContactPoint, Tasks, WholeBodyQP
 from fallctl.model.hrp4_class import ROBOT
 from fallctl.model.spec import LIMB_NAMES
 from fallctl.plant.model_info import load_robot_plant
@@ -135,11 +135,3 @@ def test_gain_minimisation_alone_gives_zero_gains(setup):
     assert r.success and r.B.max() > 1.0
     # At impact the error is zero and the joints move: only damping can act.
     assert r.K.max() < 1e-3 * qp.K_max.max()
-
-
-def test_pyramid_generators_span_eq_12():
-    E = np.eye(3)
-    G = pyramid_generators(E, 0.5)
-    np.testing.assert_allclose(np.linalg.norm(G, axis=0), 1.0)
-    for g in G.T:  # each edge is on the boundary |f_x| = |f_y| = mu f_z
-        assert abs(g[0]) == pytest.approx(0.5 * g[2]) and abs(g[1]) == pytest.approx(0.5 * g[2])

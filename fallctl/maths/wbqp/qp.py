@@ -31,8 +31,9 @@ unit at the ankle roll and a cost Hessian of condition 2e9), and the gains are s
 the current errors, K = tau_max / max(|e|, e_min) k and B = tau_max / max(|qdot|, v_min) b,
 so that k = 1 (b = 1) is the stiffness (damping) that alone produces the full torque and
 tau_S / tau_max = alpha k - beta b has coefficients in [-1, 1]. Raw gains made OSQP take
-~1300 iterations (DRAKE_NOTES); gains scaled by their maxima K_max, B_max still left
-coefficients up to 5 qdot (25 after the impact) and 20-100 ms solves.
+~1300 iterations (12 ms) and return inaccurate answers; gains scaled by their maxima
+K_max, B_max still left coefficients up to 5 qdot (25 after the impact) and 20-100 ms
+solves.
 
 **No equality rows.** In adaptive mode tau_S is substituted by the PD law, so the program
 has only inequalities (torque bounds as rows in the gains, joint-acceleration rows, box
@@ -54,159 +55,53 @@ place (no symbolic expressions) and warm-starts from the previous solution.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.solvers import MathematicalProgram, OsqpSolver, SolverOptions
 from scipy.linalg import lapack
 
-from fallctl.errors import NonFiniteInputError
+from fallctl.errors import NonFiniteInputError, WbqpInputError
+from fallctl.maths.polytope.friction import friction_pyramid_edges
+from fallctl.maths.wbqp.config import WbqpConfig
+from fallctl.maths.wbqp.steps import (
+    LAMBDA_SCALE,
+    TAU_ACCEL_SCALE,
+    GainScaling,
+    acceleration_tasks,
+    add_regularisation,
+    eliminate_dynamics,
+    gain_scaling,
+    generalized_force_map,
+    quadratic_cost,
+    torque_map,
+    torque_scale,
+)
+from fallctl.maths.wbqp.terms import ContactPoint, Tasks, VariableLayout, WbqpResult
 
 _INF = np.inf
-LAMBDA_SCALE = 10.0  # [N] per unit of the scaled generator weights
-TAU_ACCEL_SCALE = 100.0  # [rad/s^2]: a unit of scaled torque accelerates its joint this much
-
-
-@dataclass(frozen=True)
-class WbqpConfig:
-    """Weights, task gains, bounds and solver settings of the whole-body QP.
-
-    Task residuals are accelerations: the CoM task's in [m/s^2], the posture task's in
-    [rad/s^2], the contact task's in [m/s^2]; ``w_lambda`` is per [N^2]; ``w_gain`` per
-    unit of the scaled gains (fractions of K_max, B_max); ``w_qddot`` regularises all
-    accelerations [(rad/s^2)^-2]. ``com_kp`` [1/s^2], ``com_kd`` [1/s], ``posture_kp``
-    [1/s^2] and ``posture_kd`` [1/s] turn position/velocity errors into desired
-    accelerations; ``contact_damping`` [1/s] is k_v. ``stiffness_max_over_tau`` [1/rad] and
-    ``damping_max_over_tau`` [s/rad] set K_max = tau_max * stiffness_max_over_tau and
-    B_max = tau_max * damping_max_over_tau, B_max also capped at ``servo_damping_cap``
-    H_ii / ``servo_dt`` so that the explicit 1 ms servo stays stable. The QP bounds
-    K e - B qdot at its 5 ms tick, but the servo applies the law at 1 ms while qdot
-    changes: with B_max = 5 tau_max s/rad the commanded torque of the wrists overshot
-    their limits 3-17 times between ticks; 1 s/rad (the damping that saturates at
-    1 rad/s) kept every wall fall within 1.6 times (scenarios/, 3 s runs); ``qddot_max``
-    [rad/s^2] bounds joint accelerations, ``force_max`` [N] each generator weight.
-    ``eps_abs``, ``eps_rel``: OSQP tolerances (scaled units). Replaying the 400 ticks of a
-    wall fall, 1e-3 left the objective within 1e-5 (median) and 1e-3 (worst) of
-    Clarabel's and halved the time of 1e-4 / 1e-5 (adaptive ticks 1.4 vs 2.7 ms median);
-    the solution is not unique along the internal-force directions, so the variables
-    themselves may differ more. OSQP options: no polishing (it prints on every solve with
-    no active row), ``adaptive_rho_interval`` 25 (deterministic, DRAKE_NOTES).
-    """
-
-    w_com: float = 10.0
-    w_posture: float = 0.1
-    w_gain: float = 1.0
-    w_lambda: float = 1e-3
-    w_qddot: float = 1e-3
-    w_tau: float = 1e-6
-    w_contact: float = 100.0
-    contact_damping: float = 20.0
-    com_kp: float = 100.0
-    com_kd: float = 20.0
-    posture_kp: float = 25.0
-    posture_kd: float = 10.0
-    stiffness_max_over_tau: float = 50.0
-    damping_max_over_tau: float = 1.0
-    servo_damping_cap: float = 0.9
-    servo_dt: float = 0.001
-    qddot_max: float = 500.0
-    force_max: float = 5000.0
-    eps_abs: float = 1e-3
-    eps_rel: float = 1e-3
-    max_iter: int = 4000
-
-
-@dataclass
-class ContactPoint:
-    """A sticking contact point.
-
-    Its translational Jacobian ``J`` (3, nv) [m], bias acceleration ``Jdot_v`` (3,)
-    [m/s^2], contact-to-world rotation ``E`` (z = normal toward the robot), friction
-    coefficient ``mu`` and velocity ``velocity`` = J v (3,) [m/s]; ``limb`` names its owner.
-    """
-
-    limb: str
-    J: np.ndarray
-    Jdot_v: np.ndarray
-    E: np.ndarray
-    mu: float
-    velocity: np.ndarray
-
-
-@dataclass
-class Tasks:
-    """The tasks of one tick.
-
-    ``com``: (s_ref [m], sdot_ref [m/s], sddot_ref [m/s^2]) or None; ``q_ref`` [rad]: the
-    posture reference over the joints or None; weights and posture gains [1/s^2], [1/s]
-    override the config's.
-    """
-
-    com: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
-    q_ref: np.ndarray | None = None
-    w_com: float | None = None
-    w_posture: float | None = None
-    w_gain: float | None = None
-    posture_kp: float | None = None
-    posture_kd: float | None = None
-    w_qddot: float | None = None
-
-
-@dataclass
-class WbqpResult:
-    """A solve: qddot, contact forces [N] per point (world), torques [N m], gains.
-
-    K [N m/rad] and B [N m s/rad] are over the joints (zero off S); ``lam`` [N] are the
-    generator weights; ``contact_residual`` [m/s^2] is the largest |J_p qddot + Jdot_p v|.
-    """
-
-    success: bool
-    status: str
-    qddot: np.ndarray
-    forces: list[np.ndarray]
-    tau: np.ndarray
-    K: np.ndarray
-    B: np.ndarray
-    lam: np.ndarray
-    solve_time_s: float
-    adaptive: bool
-    contact_residual: float = 0.0
-    x: np.ndarray = field(repr=False, default=None)
-
-
-def pyramid_generators(E: np.ndarray, mu: float) -> np.ndarray:
-    """Unit edges (3, 4) of the linearised friction pyramid of eq. 12, world frame.
-
-    The pyramid |f_x| <= mu f_z, |f_y| <= mu f_z (contact frame) has edges
-    (+-mu, +-mu, 1); lambda >= 0 on them spans exactly the pyramid of eq. 12.
-    """
-    edges = np.array([[mu, mu, 1.0], [mu, -mu, 1.0], [-mu, -mu, 1.0], [-mu, mu, 1.0]]).T
-    edges /= np.linalg.norm(edges, axis=0)
-    return E @ edges
+# friction_pyramid_edges' rows (-,-), (-,+), (+,-), (+,+) in lambda's order (generators()).
+_EDGE_ORDER = [3, 2, 0, 1]
 
 
 class _Program:
-    """One MathematicalProgram of the whole-body QP, over x = [lambda~, tau~_free, k, b].
+    """One MathematicalProgram of the whole-body QP over x (``VariableLayout``).
 
-    ``free`` are the joints whose scaled torque is a variable; the others (the compliant
-    joints in adaptive mode) get tau = tau_max (alpha k - beta b) from their gains.
+    Rows: the joint accelerations (A_x x + a_0 within bounds), in adaptive mode the
+    compliant torques (|alpha k - beta b| <= 1), and the variables' box.
     """
 
-    def __init__(self, n_lam: int, free: np.ndarray, n_gain: int, n_joints: int, cfg):
-        self.free = free
-        self.nx = nx = n_lam + len(free) + 2 * n_gain
-        self.i_lam = np.arange(n_lam)
-        self.i_tau = n_lam + np.arange(len(free))
-        self.i_k = n_lam + len(free) + np.arange(n_gain)
-        self.i_b = n_lam + len(free) + n_gain + np.arange(n_gain)
+    def __init__(self, layout: VariableLayout, n_joints: int):
+        self.layout = layout
+        nx = layout.nx
         prog = self.prog = MathematicalProgram()
         x = self.x = prog.NewContinuousVariables(nx, "x")
         self.accel = prog.AddLinearConstraint(
             np.zeros((n_joints, nx)), np.full(n_joints, -_INF), np.full(n_joints, _INF), x
         )
         self.torque = None
-        if n_gain:
-            gains = np.concatenate([x[self.i_k], x[self.i_b]])
+        if layout.n_gain:
+            n_gain = layout.n_gain
+            gains = np.concatenate([x[layout.i_k], x[layout.i_b]])
             self.torque = prog.AddLinearConstraint(
                 np.zeros((n_gain, 2 * n_gain)), -np.ones(n_gain), np.ones(n_gain), gains
             )
@@ -215,6 +110,20 @@ class _Program:
         self.box = prog.AddBoundingBoxConstraint(self.lb, self.ub, x)
         self.cost = prog.AddQuadraticCost(np.eye(nx), np.zeros(nx), x, is_convex=True)
         self.x_prev = np.zeros(nx)
+
+
+def _failure_reason(status: str) -> str:
+    """A failed solve's reason in words, from the solver's result code."""
+    if "Infeasible" in status:
+        return (
+            "no torques, gains and contact forces meet the torque limits, the acceleration "
+            f"bounds and the friction pyramids together ({status})"
+        )
+    if "IterationLimit" in status:
+        return f"OSQP stopped at its iteration limit before reaching its tolerances ({status})"
+    if "Unbounded" in status:
+        return f"the cost is unbounded below ({status})"
+    return f"the solver failed ({status})"
 
 
 class WholeBodyQP:
@@ -254,27 +163,27 @@ class WholeBodyQP:
     ):
         self.config = cfg = config or WbqpConfig()
         self.nv = nv
-        self.jv = np.asarray(joint_v_index)
-        self.n = n = len(self.jv)
+        self.joint_v_index = np.asarray(joint_v_index)
+        self.n = n = len(self.joint_v_index)
         self.tau_max = np.asarray(tau_max, float)
         mask = np.asarray(compliant, bool)
-        self.S = np.flatnonzero(mask)
-        self.NS = np.flatnonzero(~mask)
-        self.nS = nS = len(self.S)
-        self.P = P = max_points
-        self.K_max = self.tau_max[self.S] * cfg.stiffness_max_over_tau
+        self.compliant_joints = S = np.flatnonzero(mask)
+        self.torque_joints = np.flatnonzero(~mask)
+        self.max_points = max_points
+        self.K_max = self.tau_max[S] * cfg.stiffness_max_over_tau
         self.B_max = np.minimum(
-            self.tau_max[self.S] * cfg.damping_max_over_tau,
-            cfg.servo_damping_cap * np.asarray(H_diag)[self.S] / cfg.servo_dt,
+            self.tau_max[S] * cfg.damping_max_over_tau,
+            cfg.servo_damping_cap * np.asarray(H_diag)[S] / cfg.servo_dt,
         )
         # The errors at which K_max and B_max saturate the torque: the gains' scale floors.
-        self.e_min = self.tau_max[self.S] / self.K_max
-        self.v_min = self.tau_max[self.S] / self.B_max
+        self.e_min = self.tau_max[S] / self.K_max
+        self.v_min = self.tau_max[S] / self.B_max
+        no_gain = np.zeros(0, int)
         self.programs = {
-            False: _Program(4 * P, np.arange(n), 0, n, cfg),
-            True: _Program(4 * P, self.NS, nS, n, cfg),
+            False: _Program(VariableLayout(4 * max_points, np.arange(n), no_gain), n),
+            True: _Program(VariableLayout(4 * max_points, self.torque_joints, S), n),
         }
-        self._generators = {}  # friction-pyramid edges per (surface rotation, mu)
+        self._generators = {}  # friction-pyramid edges (3, 4) per (surface rotation, mu)
         self._solver = OsqpSolver()
         self._options = SolverOptions()
         for key, value in (
@@ -291,6 +200,59 @@ class WholeBodyQP:
     def program(self, adaptive: bool) -> MathematicalProgram:
         """The MathematicalProgram of a mode (for inspection and other solvers)."""
         return self.programs[adaptive].prog
+
+    def generators(self, point: ContactPoint) -> np.ndarray:
+        """The point's friction-pyramid edges as columns (3, 4), world frame (eq. 12).
+
+        ``friction_pyramid_edges``' unit edges E (+-mu, +-mu, 1) / sqrt(1 + 2 mu^2),
+        taken in the order (+, +), (+, -), (-, -), (-, +) that lambda's columns have
+        always had here. The order is a convention, but not a free one for OSQP:
+        replaying the 402 recorded wall-fall ticks with the edges in
+        ``friction_pyramid_edges``' own order moved the gains by up to 2.2e3 N m/rad and
+        qddot by up to 8.6 rad/s^2 (the optimum is not unique along internal-force
+        directions), in this order by at most 5e-4 N m/rad and 3e-6 rad/s^2.
+        """
+        key = (point.E.tobytes(), point.mu)
+        G = self._generators.get(key)
+        if G is None:
+            edges = friction_pyramid_edges(point.mu, point.E)
+            G = self._generators[key] = edges[_EDGE_ORDER].T.copy()
+        return G
+
+    def _check(self, H, c, q_joints, v_joints, points):
+        if len(points) > self.max_points:
+            raise WbqpInputError(
+                f"whole-body QP: {len(points)} contact points exceed the capacity "
+                f"{self.max_points} ({', '.join(sorted({p.limb for p in points}))})"
+            )
+        for name, arr in (("H", H), ("c", c), ("q", q_joints), ("v", v_joints)):
+            if not np.all(np.isfinite(arr)):
+                raise NonFiniteInputError(f"whole-body QP: non-finite {name}")
+
+    def _update_rows(self, prog, qddot_of_x, qddot_bias, qddot_bounds, n_points, tau_s, scaling):
+        cfg, jv = self.config, self.joint_v_index
+        layout = prog.layout
+        lo, hi = (-cfg.qddot_max, cfg.qddot_max) if qddot_bounds is None else qddot_bounds
+        prog.accel.evaluator().UpdateCoefficients(
+            qddot_of_x[jv], lo - qddot_bias[jv], hi - qddot_bias[jv]
+        )
+        if scaling is not None:
+            prog.torque.evaluator().UpdateCoefficients(
+                np.hstack([np.diag(scaling.alpha), -np.diag(scaling.beta)]),
+                -np.ones(layout.n_gain),
+                np.ones(layout.n_gain),
+            )
+        lb, ub = prog.lb, prog.ub
+        lb[:] = 0.0
+        ub[:] = 0.0
+        ub[layout.i_lambda[: 4 * n_points]] = cfg.force_max / LAMBDA_SCALE
+        joints = layout.torque_joints
+        bound = self.tau_max[joints] / tau_s[joints]
+        lb[layout.i_tau], ub[layout.i_tau] = -bound, bound
+        if scaling is not None:
+            ub[layout.i_k] = self.K_max / scaling.sigma_K
+            ub[layout.i_b] = self.B_max / scaling.sigma_B
+        prog.box.evaluator().set_bounds(lb, ub)
 
     def solve(
         self,
@@ -313,104 +275,41 @@ class WholeBodyQP:
         ``q_gain_ref`` [rad]: the reference of the PD law tau = K e - B qdot (the posture at
         impact); ``com``: (s, sdot, J_com, Jdot_v_com), needed by a CoM task;
         ``qddot_bounds``: optional (lower, upper) joint acceleration bounds [rad/s^2].
-        """
-        cfg = self.config
-        if len(points) > self.P:
-            raise ValueError(f"{len(points)} contact points exceed the capacity {self.P}")
-        for name, arr in (("H", H), ("c", c), ("q", q_joints), ("v", v_joints)):
-            if not np.all(np.isfinite(arr)):
-                raise NonFiniteInputError(f"whole-body QP: non-finite {name}")
-        nv, S = self.nv, self.S
-        prog = self.programs[adaptive]
-        v_joints = np.asarray(v_joints, float)
+        A failed solve returns ``success=False`` with its ``status`` and ``reason``.
 
-        # Joint torques tau = T x (n, nx); tau~ scaled by tau_s = H_jj TAU_ACCEL_SCALE.
-        tau_s = np.minimum(np.diag(H)[self.jv] * TAU_ACCEL_SCALE, self.tau_max)
-        T = np.zeros((self.n, prog.nx))
-        T[prog.free, prog.i_tau] = tau_s[prog.free]
+        Raises
+        ------
+        WbqpInputError
+            More points than the capacity, or H not positive definite.
+        NonFiniteInputError
+            A NaN or infinity in H, c, q or v.
+        """
+        t_tick = time.perf_counter()
+        self._check(H, c, q_joints, v_joints, points)
+        cfg, jv = self.config, self.joint_v_index
+        prog = self.programs[adaptive]
+        layout = prog.layout
+        v_joints = np.asarray(v_joints, float)
+        scaling, e_S, v_S = None, None, None
         if adaptive:
-            # Gains scaled by this tick's errors (module docstring): K = sigma_K k,
-            # B = sigma_B b, sigma_K = tau_max / max(|e|, e_min), so that
-            # tau_S / tau_max = alpha k - beta b with alpha = e / e^, beta = qdot / v^.
+            S = self.compliant_joints
             e = np.zeros(self.n) if q_gain_ref is None else np.asarray(q_gain_ref) - q_joints
             e_S, v_S = e[S], v_joints[S]
-            e_hat = np.maximum(np.abs(e_S), self.e_min)
-            v_hat = np.maximum(np.abs(v_S), self.v_min)
-            sigma_K, sigma_B = self.tau_max[S] / e_hat, self.tau_max[S] / v_hat
-            alpha, beta = e_S / e_hat, v_S / v_hat
-            T[S, prog.i_k] = self.tau_max[S] * alpha
-            T[S, prog.i_b] = -self.tau_max[S] * beta
-            prog.torque.evaluator().UpdateCoefficients(
-                np.hstack([np.diag(alpha), -np.diag(beta)]), -np.ones(self.nS), np.ones(self.nS)
-            )
+            scaling = gain_scaling(e_S, v_S, self.tau_max[S], self.e_min, self.v_min)
+        tau_s = torque_scale(np.diag(H)[jv], self.tau_max)
+        tau_of_x = torque_map(layout, tau_s, self.tau_max, scaling)
+        generators = [self.generators(p) for p in points]
+        force_of_x = generalized_force_map(points, generators, tau_of_x, jv, self.nv)
+        qddot_of_x, qddot_bias, H_cholesky = eliminate_dynamics(H, c, force_of_x)
+        self._update_rows(prog, qddot_of_x, qddot_bias, qddot_bounds, len(points), tau_s, scaling)
 
-        # qddot = A x + a0: the dynamics rows H qdd + c = J^T G lambda + S^T tau, eliminated.
-        B_in = np.zeros((nv, prog.nx))
-        generators = []
-        for i, p in enumerate(points):
-            key = (p.E.tobytes(), p.mu)
-            G = self._generators.get(key)
-            if G is None:
-                G = self._generators[key] = pyramid_generators(p.E, p.mu)
-            generators.append(G)
-            B_in[:, 4 * i : 4 * i + 4] = LAMBDA_SCALE * (p.J.T @ G)
-        B_in[self.jv] += T
-        L, info = lapack.dpotrf(H, lower=1)
-        if info != 0:
-            raise NonFiniteInputError(
-                f"whole-body QP: the mass matrix is not positive definite "
-                f"(LAPACK dpotrf info {info})"
-            )
-        Aa0 = lapack.dpotrs(L, np.column_stack([B_in, -np.asarray(c)]), lower=1)[0]
-        A, a0 = Aa0[:, :-1], Aa0[:, -1]
-
-        lo, hi = (-cfg.qddot_max, cfg.qddot_max) if qddot_bounds is None else qddot_bounds
-        prog.accel.evaluator().UpdateCoefficients(A[self.jv], lo - a0[self.jv], hi - a0[self.jv])
-        lb, ub = prog.lb, prog.ub
-        lb[:] = 0.0
-        ub[:] = 0.0
-        ub[prog.i_lam[: 4 * len(points)]] = cfg.force_max / LAMBDA_SCALE
-        bound = self.tau_max[prog.free] / tau_s[prog.free]
-        lb[prog.i_tau], ub[prog.i_tau] = -bound, bound
-        if adaptive:
-            ub[prog.i_k] = self.K_max / sigma_K
-            ub[prog.i_b] = self.B_max / sigma_B
-        prog.box.evaluator().set_bounds(lb, ub)
-
-        # Cost 0.5 x^T Q x + b^T x from acceleration tasks w_t |J_t qdd - r_t|^2.
-        W = (cfg.w_qddot if tasks.w_qddot is None else tasks.w_qddot) * np.eye(nv)
-        r = np.zeros(nv)  # sum_t w_t J_t^T r_t
-        if tasks.com is not None:
-            w = cfg.w_com if tasks.w_com is None else tasks.w_com
-            s, sdot, J_com, Jd_com = com
-            s_ref, sdot_ref, sddot_ref = tasks.com
-            a_des = sddot_ref + cfg.com_kp * (s_ref - s) + cfg.com_kd * (sdot_ref - sdot) - Jd_com
-            W += w * J_com.T @ J_com
-            r += w * J_com.T @ a_des
-        if tasks.q_ref is not None:
-            w = cfg.w_posture if tasks.w_posture is None else tasks.w_posture
-            kp = cfg.posture_kp if tasks.posture_kp is None else tasks.posture_kp
-            kd = cfg.posture_kd if tasks.posture_kd is None else tasks.posture_kd
-            a_post = kp * (tasks.q_ref - q_joints) - kd * v_joints
-            W[self.jv, self.jv] += w
-            r[self.jv] += w * a_post
-        for p in points:
-            r_p = -(np.asarray(p.Jdot_v).reshape(3) + cfg.contact_damping * p.velocity)
-            W += cfg.w_contact * p.J.T @ p.J
-            r += cfg.w_contact * p.J.T @ r_p
-        Q = 2.0 * A.T @ (W @ A)
-        b = 2.0 * (A.T @ (W @ a0 - r))
-        # w_tau |tau / tau_max|^2: effort, and strict convexity in every direction.
-        Tn = T / self.tau_max[:, None]
-        Q += 2 * cfg.w_tau * Tn.T @ Tn
-        if adaptive:
-            w_gain = cfg.w_gain if tasks.w_gain is None else tasks.w_gain
-            # w_G (|K / K_max|^2 + |B / B_max|^2): the paper's gain term, in units of the maxima.
-            gk = np.concatenate([prog.i_k, prog.i_b])
-            Q[gk, gk] += (
-                2 * w_gain * np.concatenate([sigma_K / self.K_max, sigma_B / self.B_max]) ** 2
-            )
-        Q[prog.i_lam, prog.i_lam] += 2 * cfg.w_lambda * LAMBDA_SCALE**2
+        W, r = acceleration_tasks(cfg, tasks, self.nv, jv, q_joints, v_joints, points, com)
+        Q, b = quadratic_cost(qddot_of_x, qddot_bias, W, r)
+        w_gain = cfg.w_gain if tasks.w_gain is None else tasks.w_gain
+        weights = (cfg.w_tau, cfg.w_lambda, w_gain)
+        add_regularisation(
+            Q, layout, tau_of_x, self.tau_max, weights, scaling, self.K_max, self.B_max
+        )
         prog.cost.evaluator().UpdateCoefficients(Q, b, 0.0, is_convex=True)
 
         t0 = time.perf_counter()
@@ -419,34 +318,25 @@ class WholeBodyQP:
         self.n_solves += 1
         ok = result.is_success()
         xs = result.GetSolution(prog.x) if ok else prog.x_prev
+        status = str(result.get_solution_result())
+        reason = "" if ok else _failure_reason(status)
         if ok and not np.all(np.isfinite(xs)):
-            ok, xs = False, prog.x_prev
+            ok, xs, reason = False, prog.x_prev, "the solver returned a non-finite solution"
         if ok:
             prog.x_prev = xs
-        qddot = A @ xs + a0
-        lam = LAMBDA_SCALE * xs[prog.i_lam]
+        out = self._result(
+            xs, layout, qddot_of_x, qddot_bias, H_cholesky, tau_of_x, scaling, e_S, v_S
+        )
+        qddot, tau, K, B = out
+        lam = LAMBDA_SCALE * xs[layout.i_lambda]
         forces = [generators[i] @ lam[4 * i : 4 * i + 4] for i in range(len(points))]
-        tau = T @ xs
-        K = np.zeros(self.n)
-        B = np.zeros(self.n)
-        if adaptive:
-            # Gains within their bounds (OSQP meets them to its tolerance), and the torque
-            # and accelerations of exactly those gains: what the servos will apply.
-            K[S] = np.clip(sigma_K * xs[prog.i_k], 0.0, self.K_max)
-            B[S] = np.clip(sigma_B * xs[prog.i_b], 0.0, self.B_max)
-            tau[S] = K[S] * e_S - B[S] * v_S
-        # Torques within their limits too (the servos and the plant clamp them there).
-        tau = np.clip(tau, -self.tau_max, self.tau_max)
-        delta = np.zeros(nv)
-        delta[self.jv] = tau - T @ xs
-        qddot = qddot + lapack.dpotrs(L, delta, lower=1)[0]
         residual = max(
             (float(np.abs(p.J @ qddot + np.asarray(p.Jdot_v).reshape(3)).max()) for p in points),
             default=0.0,
         )
         return WbqpResult(
             success=ok,
-            status=str(result.get_solution_result()),
+            status=status,
             qddot=qddot,
             forces=forces,
             tau=tau,
@@ -456,5 +346,41 @@ class WholeBodyQP:
             solve_time_s=elapsed,
             adaptive=adaptive,
             contact_residual=residual,
+            reason=reason,
+            tick_time_s=time.perf_counter() - t_tick,
             x=xs.copy(),
         )
+
+    def _result(self, xs, layout, qddot_of_x, qddot_bias, H_cholesky, tau_of_x, scaling, e_S, v_S):
+        """(qddot, tau, K, B) of the solution ``xs``, the gains and torques within bounds.
+
+        OSQP meets the bounds to its tolerance; the servos apply exactly the clipped
+        gains and the plant clamps the torques, so the torques and accelerations returned
+        are those of the clipped values (qddot corrected through H^-1).
+        """
+        K = np.zeros(self.n)
+        B = np.zeros(self.n)
+        tau_x = tau_of_x @ xs
+        tau = tau_x.copy()
+        if scaling is not None:
+            S = self.compliant_joints
+            K[S] = np.clip(scaling.sigma_K * xs[layout.i_k], 0.0, self.K_max)
+            B[S] = np.clip(scaling.sigma_B * xs[layout.i_b], 0.0, self.B_max)
+            tau[S] = K[S] * e_S - B[S] * v_S
+        tau = np.clip(tau, -self.tau_max, self.tau_max)
+        delta = np.zeros(self.nv)
+        delta[self.joint_v_index] = tau - tau_x
+        qddot = qddot_of_x @ xs + qddot_bias + lapack.dpotrs(H_cholesky, delta, lower=1)[0]
+        return qddot, tau, K, B
+
+
+__all__ = [
+    "LAMBDA_SCALE",
+    "TAU_ACCEL_SCALE",
+    "ContactPoint",
+    "GainScaling",
+    "Tasks",
+    "WbqpConfig",
+    "WbqpResult",
+    "WholeBodyQP",
+]

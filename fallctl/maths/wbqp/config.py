@@ -1,0 +1,58 @@
+"""Weights, task gains, bounds and solver settings of the whole-body QP (eq. 1)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class WbqpConfig:
+    """Weights, task gains, bounds and solver settings of the whole-body QP.
+
+    Task residuals are accelerations: the CoM task's in [m/s^2], the posture task's in
+    [rad/s^2], the contact task's in [m/s^2]; ``w_lambda`` is per [N^2]; ``w_gain`` per
+    unit of the scaled gains (fractions of K_max, B_max); ``w_qddot`` regularises all
+    accelerations [(rad/s^2)^-2]. ``com_kp`` [1/s^2], ``com_kd`` [1/s], ``posture_kp``
+    [1/s^2] and ``posture_kd`` [1/s] turn position/velocity errors into desired
+    accelerations; ``contact_damping`` [1/s] is k_v. ``stiffness_max_over_tau`` [1/rad] and
+    ``damping_max_over_tau`` [s/rad] set K_max = tau_max * stiffness_max_over_tau and
+    B_max = tau_max * damping_max_over_tau, B_max also capped at ``servo_damping_cap``
+    H_ii / ``servo_dt`` so that the explicit 1 ms servo stays stable. The QP bounds
+    K e - B qdot at its 5 ms tick, but the servo applies the law at 1 ms while qdot
+    changes: with B_max = 5 tau_max s/rad the commanded torque of the wrists overshot
+    their limits 3-17 times between ticks; 1 s/rad (the damping that saturates at
+    1 rad/s) kept every wall fall within 1.6 times (scenarios/, 3 s runs); ``qddot_max``
+    [rad/s^2] bounds joint accelerations, ``force_max`` [N] each generator weight.
+    ``eps_abs``, ``eps_rel``: OSQP tolerances (scaled units). Replaying the 400 ticks of a
+    wall fall, 1e-3 left the objective within 1e-5 (median) and 1e-3 (worst) of
+    Clarabel's and halved the time of 1e-4 / 1e-5 (adaptive ticks 1.4 vs 2.7 ms median);
+    the solution is not unique along the internal-force directions, so the variables
+    themselves may differ more. OSQP options: no polishing (it prints on every solve with
+    no active row), ``adaptive_rho_interval`` 25 (OSQP's default adapts rho on
+    measured setup time, so two runs of one fall could differ; a fixed interval does not).
+    """
+
+    w_com: float = 10.0
+    w_posture: float = 0.1
+    w_gain: float = 1.0
+    w_lambda: float = 1e-3
+    w_qddot: float = 1e-3
+    w_tau: float = 1e-6
+    w_contact: float = 100.0
+    contact_damping: float = 20.0
+    com_kp: float = 100.0
+    com_kd: float = 20.0
+    posture_kp: float = 25.0
+    posture_kd: float = 10.0
+    stiffness_max_over_tau: float = 50.0
+    damping_max_over_tau: float = 1.0
+    servo_damping_cap: float = 0.9
+    servo_dt: float = 0.001
+    qddot_max: float = 500.0
+    force_max: float = 5000.0
+    eps_abs: float = 1e-3
+    eps_rel: float = 1e-3
+    max_iter: int = 4000
+
+
+__all__ = ["WbqpConfig"]

@@ -1,0 +1,189 @@
+r"""The whole-body QP's tick as named pure steps (eq. 1, qddot eliminated).
+
+One tick of :class:`fallctl.maths.wbqp.qp.WholeBodyQP` is, in order:
+
+1. :func:`gain_scaling` (adaptive mode): the gains' scales from this tick's errors;
+2. :func:`torque_map`: the joint torques as a linear map of the variables, tau = T_x x;
+3. :func:`generalized_force_map` and :func:`eliminate_dynamics`: qddot = A_x x + a_0 from
+   H qddot + c = J^T G lambda + S^T tau (H Cholesky-factored once per tick);
+4. :func:`acceleration_tasks`: the tasks as one weighted least-squares in qddot,
+   qddot^T W qddot - 2 r^T qddot;
+5. :func:`quadratic_cost` and :func:`add_regularisation`: the cost in x,
+   0.5 x^T Q x + b^T x.
+
+Every function is a pure function of arrays (the last writes into the Q it is given), so
+each can be checked on its own against a hand computation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import lapack
+
+from fallctl.errors import WbqpInputError
+from fallctl.maths.wbqp.terms import ContactPoint, Tasks, VariableLayout
+
+LAMBDA_SCALE = 10.0  # [N] per unit of the scaled generator weights
+TAU_ACCEL_SCALE = 100.0  # [rad/s^2]: a unit of scaled torque accelerates its joint this much
+
+
+@dataclass(frozen=True)
+class GainScaling:
+    """The compliant joints' gains in units of this tick's errors.
+
+    K = sigma_K k [N m/rad], B = sigma_B b [N m s/rad], with sigma_K = tau_max / e^ and
+    sigma_B = tau_max / v^, e^ = max(|e|, e_min) [rad], v^ = max(|qdot|, v_min) [rad/s];
+    then tau / tau_max = alpha k - beta b with alpha = e / e^ and beta = qdot / v^ in
+    [-1, 1]. Arrays over the compliant joints.
+    """
+
+    sigma_K: np.ndarray
+    sigma_B: np.ndarray
+    alpha: np.ndarray
+    beta: np.ndarray
+
+
+def gain_scaling(e, qdot, tau_max, e_min, v_min) -> GainScaling:
+    """Scales of the gains from the errors ``e`` [rad] and rates ``qdot`` [rad/s].
+
+    ``tau_max`` [N m], ``e_min`` [rad] and ``v_min`` [rad/s] are over the compliant joints;
+    the floors are the errors at which K_max and B_max saturate the torque.
+    """
+    e_hat = np.maximum(np.abs(e), e_min)
+    v_hat = np.maximum(np.abs(qdot), v_min)
+    return GainScaling(tau_max / e_hat, tau_max / v_hat, e / e_hat, qdot / v_hat)
+
+
+def torque_scale(H_joint_diag, tau_max) -> np.ndarray:
+    """tau_s = min(H_jj TAU_ACCEL_SCALE, tau_max) [N m]: a unit of scaled torque per joint."""
+    return np.minimum(np.asarray(H_joint_diag) * TAU_ACCEL_SCALE, tau_max)
+
+
+def torque_map(
+    layout: VariableLayout, tau_scale, tau_max, scaling: GainScaling | None
+) -> np.ndarray:
+    """T_x (n, nx) with tau = T_x x [N m], the joint torques of the variables.
+
+    Torque joints: tau_j = tau_s,j tau~_j; compliant joints (adaptive mode, ``scaling``
+    given): tau_j = tau_max,j (alpha_j k_j - beta_j b_j), the PD law K e - B qdot.
+    """
+    tau_of_x = np.zeros((len(tau_max), layout.nx))
+    joints = layout.torque_joints
+    tau_of_x[joints, layout.i_tau] = tau_scale[joints]
+    if scaling is not None:
+        S = layout.compliant_joints
+        tau_of_x[S, layout.i_k] = tau_max[S] * scaling.alpha
+        tau_of_x[S, layout.i_b] = -tau_max[S] * scaling.beta
+    return tau_of_x
+
+
+def generalized_force_map(
+    points: list[ContactPoint], generators: list[np.ndarray], tau_of_x, joint_v_index, nv
+) -> np.ndarray:
+    """(nv, nx): the generalised force J^T G lambda + S^T tau of the variables.
+
+    Point i's four generator weights are columns 4i..4i+3 (lambda = LAMBDA_SCALE lambda~);
+    ``generators[i]`` (3, 4) are its friction-pyramid edges (world frame); ``tau_of_x`` is
+    :func:`torque_map`'s, put on the joints' velocity rows ``joint_v_index``.
+    """
+    force_of_x = np.zeros((nv, tau_of_x.shape[1]))
+    for i, (p, G) in enumerate(zip(points, generators, strict=True)):
+        force_of_x[:, 4 * i : 4 * i + 4] = LAMBDA_SCALE * (p.J.T @ G)
+    force_of_x[joint_v_index] += tau_of_x
+    return force_of_x
+
+
+def eliminate_dynamics(H, c, force_of_x):
+    """Eliminate qddot: qddot = A_x x + a_0 from the dynamics rows H qddot + c = F_x x.
+
+    ``force_of_x`` is F_x, :func:`generalized_force_map`'s.
+
+    Returns (A_x (nv, nx), a_0 (nv,), the lower Cholesky factor of H) [rad/s^2 per unit].
+
+    Raises
+    ------
+    WbqpInputError
+        If H is not positive definite (LAPACK dpotrf fails).
+    """
+    H_cholesky, info = lapack.dpotrf(H, lower=1)
+    if info != 0:
+        raise WbqpInputError(
+            f"whole-body QP: the mass matrix is not positive definite (LAPACK dpotrf info {info})"
+        )
+    solved = lapack.dpotrs(H_cholesky, np.column_stack([force_of_x, -np.asarray(c)]), lower=1)[0]
+    return solved[:, :-1], solved[:, -1], H_cholesky
+
+
+def acceleration_tasks(cfg, tasks: Tasks, nv, joint_v_index, q, qdot, points, com):
+    """The tasks as W (nv, nv), r (nv,): sum_t w_t |J_t qddot - a_t|^2 = q''^T W q'' - 2 r^T q''.
+
+    The regulariser w_qddot |qddot|^2; the CoM task (``tasks.com`` and ``com`` = (s [m],
+    sdot [m/s], J_com, Jdot_v_com)), a_t = sddot_ref + kp (s_ref - s) + kd (sdot_ref - sdot)
+    - Jdot_v_com; the posture task over the joints, a_t = kp (q_ref - q) - kd qdot; and one
+    sticking task per contact point, a_p = -(Jdot_p v + k_v J_p v) (module docstring of
+    ``qp``). Constants are dropped.
+    """
+    W = (cfg.w_qddot if tasks.w_qddot is None else tasks.w_qddot) * np.eye(nv)
+    r = np.zeros(nv)
+    if tasks.com is not None:
+        w = cfg.w_com if tasks.w_com is None else tasks.w_com
+        s, sdot, J_com, Jdot_v_com = com
+        s_ref, sdot_ref, sddot_ref = tasks.com
+        a_com = sddot_ref + cfg.com_kp * (s_ref - s) + cfg.com_kd * (sdot_ref - sdot) - Jdot_v_com
+        W += w * J_com.T @ J_com
+        r += w * J_com.T @ a_com
+    if tasks.q_ref is not None:
+        w = cfg.w_posture if tasks.w_posture is None else tasks.w_posture
+        kp = cfg.posture_kp if tasks.posture_kp is None else tasks.posture_kp
+        kd = cfg.posture_kd if tasks.posture_kd is None else tasks.posture_kd
+        W[joint_v_index, joint_v_index] += w
+        r[joint_v_index] += w * (kp * (tasks.q_ref - q) - kd * qdot)
+    for p in points:
+        a_p = -(np.asarray(p.Jdot_v).reshape(3) + cfg.contact_damping * p.velocity)
+        W += cfg.w_contact * p.J.T @ p.J
+        r += cfg.w_contact * p.J.T @ a_p
+    return W, r
+
+
+def quadratic_cost(qddot_of_x, qddot_bias, W, r):
+    """Q = 2 A_x^T W A_x, b = 2 A_x^T (W a_0 - r): the tasks as 0.5 x^T Q x + b^T x."""
+    WA = W @ qddot_of_x
+    return 2.0 * qddot_of_x.T @ WA, 2.0 * (qddot_of_x.T @ (W @ qddot_bias - r))
+
+
+def add_regularisation(Q, layout: VariableLayout, tau_of_x, tau_max, w, scaling, K_max, B_max):
+    """Add to Q (in place) the effort, force and gain terms.
+
+    ``w`` = (w_tau, w_lambda, w_gain): w_tau |tau / tau_max|^2 (effort, and strict
+    convexity in every direction); w_lambda |lambda|^2 [N^-2]; and, adaptive mode
+    (``scaling`` given), the paper's gain term w_G (|K / K_max|^2 + |B / B_max|^2), the
+    gains in units of their maxima ``K_max``, ``B_max`` over the compliant joints.
+    """
+    w_tau, w_lambda, w_gain = w
+    tau_normalised = tau_of_x / tau_max[:, None]
+    Q += 2 * w_tau * tau_normalised.T @ tau_normalised
+    if scaling is not None:
+        gains = np.concatenate([layout.i_k, layout.i_b])
+        Q[gains, gains] += (
+            2 * w_gain * np.concatenate([scaling.sigma_K / K_max, scaling.sigma_B / B_max]) ** 2
+        )
+    lam = layout.i_lambda
+    Q[lam, lam] += 2 * w_lambda * LAMBDA_SCALE**2
+    return Q
+
+
+__all__ = [
+    "LAMBDA_SCALE",
+    "TAU_ACCEL_SCALE",
+    "GainScaling",
+    "acceleration_tasks",
+    "add_regularisation",
+    "eliminate_dynamics",
+    "gain_scaling",
+    "generalized_force_map",
+    "quadratic_cost",
+    "torque_map",
+    "torque_scale",
+]
