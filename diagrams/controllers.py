@@ -136,7 +136,12 @@ def _add_adaptive(builder, scene, scenario, x0, command_input, handles, with_pla
         "impact_launched": impact.GetOutputPort("impact.launched"),
         "hand_clearance": impact.GetOutputPort("impact.clearance"),
     }
-    extras = {"controller": wbc, "impact": impact, "dynamics": dynamics}
+    extras = {
+        "controller": wbc,
+        "impact": impact,
+        "dynamics": dynamics,
+        "control_period_s": scenario.control_period_s,
+    }
     if with_planner:
         planner = AddPlanner(
             builder,
@@ -167,8 +172,13 @@ def _adaptive_summary(extras, context, logs, robot) -> dict:
     wbc = extras["controller"]
     s = wbc.state(wbc.GetMyContextFromRoot(context))
     _, stats = logs["qp_stats"]
-    times = stats[stats[:, 0] > 0, 0] if len(stats) else np.zeros(1)
-    times = times if times.size else np.zeros(1)
+    # Each logged sample holds the tick before it; the first is the initial (0, 1, 0, 0).
+    ticked = stats[stats[:, 0] > 0] if len(stats) else np.zeros((0, 4))
+    times = ticked[:, 0] if len(ticked) else np.zeros(1)
+    # The deadline: a tick (snapshot to command, wall time) longer than the control
+    # period would have missed it on the robot; the simulation applies it all the same.
+    ticks = ticked[:, 3] if len(ticked) else np.zeros(1)
+    period = extras["control_period_s"]
     _, gains = logs["gains"]
     n = len(robot.joint_names)
     K, B = (
@@ -182,6 +192,11 @@ def _adaptive_summary(extras, context, logs, robot) -> dict:
         "qp_failure_events": [list(f) for f in s.failures],
         "qp_solve_time_median_ms": float(np.median(times) * 1e3),
         "qp_solve_time_p99_ms": float(np.percentile(times, 99) * 1e3),
+        "qp_tick_time_p50_ms": float(np.median(ticks) * 1e3),
+        "qp_tick_time_p99_ms": float(np.percentile(ticks, 99) * 1e3),
+        "qp_tick_time_max_ms": float(ticks.max() * 1e3),
+        "qp_ticks_over_period": int(np.count_nonzero(ticks > period)),
+        "control_period_s": period,
         "final_phase": PHASES[s.phase],
         "launch_time_s": extras["impact"]
         .GetMyContextFromRoot(context)

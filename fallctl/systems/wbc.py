@@ -13,6 +13,7 @@ control alone, in :func:`fallctl.maths.controller.servo_choice`).
 from __future__ import annotations
 
 import logging
+import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -51,7 +52,7 @@ class ControllerState:
     tau: np.ndarray | None = None
     n_solves: int = 0
     n_failures: int = 0
-    last_stats: tuple = (0.0, 1.0, 0.0)
+    last_stats: tuple = (0.0, 1.0, 0.0, 0.0)
     rest: RestAnchor | None = None
     failures: list = field(default_factory=list)
 
@@ -68,8 +69,9 @@ class WholeBodyController(LeafSystem):
     (4), ``impact.launched`` (1), ``impact.q_ref`` (n), and with a planner
     ``planner.com_ref`` (9) and ``planner.status`` (4). Output ports: ``servo.command``,
     ``wbc.gains`` (2n: K [N m/rad] then B [N m s/rad]), ``wbc.phase`` (1),
-    ``wbc.tau_qp`` (n: the QP's torques [N m]), ``wbc.qp_stats`` (3: the last solve's time
-    [s], success, largest contact residual [m/s^2]).
+    ``wbc.tau_qp`` (n: the QP's torques [N m]), ``wbc.qp_stats`` (4: the last solve's time
+    [s], success, largest contact residual [m/s^2], the whole tick's wall time [s], from
+    the snapshot's evaluation to the command).
     """
 
     def __init__(
@@ -139,7 +141,7 @@ class WholeBodyController(LeafSystem):
         )
         self.DeclareVectorOutputPort(
             "wbc.qp_stats",
-            3,
+            4,
             lambda c, o: o.SetFromVector(self.state(c).last_stats),
             prerequisites_of_calc=deps,
         )
@@ -190,6 +192,7 @@ class WholeBodyController(LeafSystem):
         return PlannerStatus(has_plan > 0.5, stopped > 0.5), (ref[:3], ref[3:6], ref[6:])
 
     def _update(self, context, state):
+        t_tick = time.perf_counter()
         cfg, robot = self.config, self._robot
         old = self.state(context)
         snap = self._snap.Eval(context)
@@ -232,7 +235,12 @@ class WholeBodyController(LeafSystem):
             phase=phase,
             n_solves=old.n_solves + 1,
             rest=rest,
-            last_stats=(result.solve_time_s, float(result.success), result.contact_residual),
+            last_stats=(
+                result.solve_time_s,
+                float(result.success),
+                result.contact_residual,
+                time.perf_counter() - t_tick,
+            ),
         )
         if choice.kind != HELD:
             zeros = np.zeros(self._n)
