@@ -1,55 +1,114 @@
 """Benchmark of the whole-body QP tick (eq. 1) on the recorded ticks of the wall fall.
 
-Run: ``python benchmarks/bench_wbqp.py [--refresh] [--no-pin]``
+Run: ``python benchmarks/bench_wbqp.py [--refresh] [--no-pin] [--before SRC] [--repeat N]``
 
 Replays every 5 ms tick of the paper's wall fall (adaptive-mpc, ``benchmarks/recorded.py``)
-through a fresh WholeBodyQP, warm-started from tick to tick as in the diagram. Prints the
-median and p99 of the solve (OSQP through Drake) and of the whole tick (matrix updates +
-solve), standard and adaptive modes apart; not a test.
+through a fresh WholeBodyQP, warm-started from tick to tick as in the diagram, one OpenBLAS
+thread as in the diagram. Prints the median and p99 of the solve (OSQP through Drake) and
+of the whole tick (matrix updates + solve + result), standard and adaptive modes apart.
+With ``--before SRC`` (a fallctl source tree, e.g. ``git archive`` of main) the old
+``WholeBodyQP`` replays the same ticks in the same run, tick by tick alternately, and the
+ratios new / old are printed, with the largest differences of the answers; not a test.
 """
 
 import argparse
+import importlib.util
 import os
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
+from fallctl.diagrams.threads import limit_blas_threads
 from recorded import load
 
 from fallctl.maths.wbqp.qp import WholeBodyQP
+
+
+def load_old_qp(src: str):
+    """The WholeBodyQP class of the fallctl tree at ``src`` (its wbqp/qp.py alone)."""
+    path = Path(src) / "fallctl" / "maths" / "wbqp" / "qp.py"
+    spec = importlib.util.spec_from_file_location("wbqp_before", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["wbqp_before"] = module
+    spec.loader.exec_module(module)
+    return module.WholeBodyQP
+
+
+def _stats(ms: np.ndarray) -> str:
+    return f"median {np.median(ms):6.3f} ms p99 {np.percentile(ms, 99):6.3f} ms"
+
+
+def replay(qps: dict, calls, repeat: int):
+    """Per QP name: {'solve'|'tick': {adaptive: [s]}}, and the results of the last pass."""
+    times = {k: {"solve": {False: [], True: []}, "tick": {False: [], True: []}} for k in qps}
+    results = {k: [] for k in qps}
+    for rep in range(repeat):
+        for args, kwargs in calls:
+            for name, qp in qps.items():
+                t0 = time.perf_counter()
+                r = qp.solve(*args, **kwargs)
+                times[name]["tick"][kwargs["adaptive"]].append(time.perf_counter() - t0)
+                times[name]["solve"][kwargs["adaptive"]].append(r.solve_time_s)
+                if rep == repeat - 1:
+                    results[name].append(r)
+    return times, results
 
 
 def main():
     parser = argparse.ArgumentParser()
     parser.add_argument("--refresh", action="store_true")
     parser.add_argument("--no-pin", action="store_true")
+    parser.add_argument("--before", default=None, help="fallctl source tree to compare with")
+    parser.add_argument("--repeat", type=int, default=3)
     args = parser.parse_args()
     if not args.no_pin:
         os.sched_setaffinity(0, {0})
+    limit_blas_threads(1)
     data = load(refresh=args.refresh)
-    nv, jv, tau_max, compliant, P = data["qp_args"]
-    H0 = data["qp_calls"][0][0][0]
-    qp = WholeBodyQP(nv, jv, tau_max, compliant, np.diag(H0)[jv], P)
-    solve = {False: [], True: []}
-    tick = {False: [], True: []}
-    fails = 0
-    for a, k in data["qp_calls"]:
-        t0 = time.perf_counter()
-        r = qp.solve(*a, **k)
-        tick[k["adaptive"]].append(time.perf_counter() - t0)
-        solve[k["adaptive"]].append(r.solve_time_s)
-        fails += not r.success
-    print(f"whole-body QP: {len(data['qp_calls'])} recorded ticks, {fails} failures")
-    for mode in (False, True):
-        s, t = np.array(solve[mode]) * 1e3, np.array(tick[mode]) * 1e3
+    nv, joint_v_index, tau_max, compliant, max_points = data["qp_args"]
+    H_diag = np.diag(data["qp_calls"][0][0][0])[joint_v_index]
+    qp_args = (nv, joint_v_index, tau_max, compliant, H_diag, max_points)
+    qps = {"after": WholeBodyQP(*qp_args)}
+    if args.before:
+        qps["before"] = load_old_qp(args.before)(*qp_args)
+    times, results = replay(qps, data["qp_calls"], args.repeat)
+    n = len(data["qp_calls"])
+    print(f"whole-body QP: {n} recorded ticks x {args.repeat}, one core, one BLAS thread")
+    for name, t in times.items():
+        fails = sum(not r.success for r in results[name])
+        print(f"-- {name}: {fails} failures")
+        for mode in (False, True):
+            solve, tick = np.array(t["solve"][mode]) * 1e3, np.array(t["tick"][mode]) * 1e3
+            print(
+                f"{'adaptive' if mode else 'standard':<9} {len(solve):4d} ticks: solve "
+                f"{_stats(solve)} | tick {_stats(tick)}"
+            )
+        ticks = np.array(t["tick"][False] + t["tick"][True]) * 1e3
+        print(f"all ticks: {_stats(ticks)} (target: median <= 0.7 ms, p99 <= 1.5 ms)")
+    if "before" in qps:
+        _compare(times, results)
+    print(f"acceleration rows needed: {qps['after'].n_accel_row_solves} of {n} ticks")
+
+
+def _compare(times, results):
+    for what in ("solve", "tick"):
+        new = np.array(times["after"][what][False] + times["after"][what][True])
+        old = np.array(times["before"][what][False] + times["before"][what][True])
         print(
-            f"{'adaptive' if mode else 'standard':<9} {len(s):4d} ticks: solve median "
-            f"{np.median(s):6.3f} ms p99 {np.percentile(s, 99):6.3f} ms | tick median "
-            f"{np.median(t):6.3f} ms p99 {np.percentile(t, 99):6.3f} ms"
+            f"{what:<5} ratio after / before: median {np.median(new) / np.median(old):.2f}, "
+            f"p99 {np.percentile(new, 99) / np.percentile(old, 99):.2f}"
         )
-    allt = np.array(tick[False] + tick[True]) * 1e3
+    pairs = list(zip(results["after"], results["before"], strict=True))
+    d_tau = max(np.abs(a.tau - b.tau).max() for a, b in pairs)
+    d_qdd = max(np.abs(a.qddot - b.qddot).max() for a, b in pairs)
+    d_f = max(
+        max((np.abs(fa - fb).max() for fa, fb in zip(a.forces, b.forces, strict=True)), default=0)
+        for a, b in pairs
+    )
     print(
-        f"all ticks: median {np.median(allt):.3f} ms, p99 {np.percentile(allt, 99):.3f} ms "
-        f"(target: median < 1 ms)"
+        f"answers, largest difference over the ticks: tau {d_tau:.2e} N m, qddot "
+        f"{d_qdd:.2e} rad/s^2, contact force {d_f:.2e} N"
     )
 
 

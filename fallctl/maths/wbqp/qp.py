@@ -86,18 +86,20 @@ _EDGE_ORDER = [3, 2, 0, 1]
 class _Program:
     """One MathematicalProgram of the whole-body QP over x (``VariableLayout``).
 
-    Rows: the joint accelerations (A_x x + a_0 within bounds), in adaptive mode the
-    compliant torques (|alpha k - beta b| <= 1), and the variables' box.
+    Rows: in adaptive mode the compliant torques (|alpha k - beta b| <= 1), the variables'
+    box, and with ``accel_rows`` the joint accelerations (A_x x + a_0 within bounds).
     """
 
-    def __init__(self, layout: VariableLayout, n_joints: int):
+    def __init__(self, layout: VariableLayout, n_joints: int, accel_rows: bool):
         self.layout = layout
         nx = layout.nx
         prog = self.prog = MathematicalProgram()
         x = self.x = prog.NewContinuousVariables(nx, "x")
-        self.accel = prog.AddLinearConstraint(
-            np.zeros((n_joints, nx)), np.full(n_joints, -_INF), np.full(n_joints, _INF), x
-        )
+        self.accel = None
+        if accel_rows:
+            self.accel = prog.AddLinearConstraint(
+                np.zeros((n_joints, nx)), np.full(n_joints, -_INF), np.full(n_joints, _INF), x
+            )
         self.torque = None
         if layout.n_gain:
             n_gain = layout.n_gain
@@ -109,7 +111,6 @@ class _Program:
         self.ub = np.zeros(nx)
         self.box = prog.AddBoundingBoxConstraint(self.lb, self.ub, x)
         self.cost = prog.AddQuadraticCost(np.eye(nx), np.zeros(nx), x, is_convex=True)
-        self.x_prev = np.zeros(nx)
 
 
 def _failure_reason(status: str) -> str:
@@ -164,7 +165,7 @@ class WholeBodyQP:
         self.config = cfg = config or WbqpConfig()
         self.nv = nv
         self.joint_v_index = np.asarray(joint_v_index)
-        self.n = n = len(self.joint_v_index)
+        self.n = len(self.joint_v_index)
         self.tau_max = np.asarray(tau_max, float)
         mask = np.asarray(compliant, bool)
         self.compliant_joints = S = np.flatnonzero(mask)
@@ -178,11 +179,11 @@ class WholeBodyQP:
         # The errors at which K_max and B_max saturate the torque: the gains' scale floors.
         self.e_min = self.tau_max[S] / self.K_max
         self.v_min = self.tau_max[S] / self.B_max
-        no_gain = np.zeros(0, int)
-        self.programs = {
-            False: _Program(VariableLayout(4 * max_points, np.arange(n), no_gain), n),
-            True: _Program(VariableLayout(4 * max_points, self.torque_joints, S), n),
-        }
+        self._programs = {}  # (adaptive, n_points, accel_rows) -> _Program, built once
+        # The last solution of each mode with the generator weights of all max_points
+        # points (zero for the points a tick did not have): every program of the mode
+        # warm-starts from it, whatever its number of points.
+        self._x_last = {}
         self._generators = {}  # friction-pyramid edges (3, 4) per (surface rotation, mu)
         self._solver = OsqpSolver()
         self._options = SolverOptions()
@@ -196,10 +197,32 @@ class WholeBodyQP:
         ):
             self._options.SetOption(self._solver.solver_id(), key, value)
         self.n_solves = 0
+        self.n_accel_row_solves = 0  # ticks whose bounds needed the acceleration rows
 
-    def program(self, adaptive: bool) -> MathematicalProgram:
-        """The MathematicalProgram of a mode (for inspection and other solvers)."""
-        return self.programs[adaptive].prog
+    def _program(self, adaptive: bool, n_points: int, accel_rows: bool) -> _Program:
+        """The program of a mode and a number of contact points, built on first use.
+
+        One program per point count rather than one at the capacity with the unused
+        generator weights boxed at zero: on the recorded wall fall the ticks have 4, 6 or
+        8 points of a capacity of 10, and OSQP's setup grows with every variable (the
+        Hessian is dense once qddot is eliminated).
+        """
+        key = (adaptive, n_points, accel_rows)
+        prog = self._programs.get(key)
+        if prog is None:
+            S = self.compliant_joints
+            joints = self.torque_joints if adaptive else np.arange(self.n)
+            layout = VariableLayout(4 * n_points, joints, S if adaptive else np.zeros(0, int))
+            prog = self._programs[key] = _Program(layout, self.n, accel_rows)
+        return prog
+
+    def program(self, adaptive: bool, n_points: int | None = None) -> MathematicalProgram:
+        """The MathematicalProgram of a mode, with its acceleration rows (for inspection).
+
+        ``n_points``: the number of contact points, default the capacity.
+        """
+        n_points = self.max_points if n_points is None else n_points
+        return self._program(adaptive, n_points, True).prog
 
     def generators(self, point: ContactPoint) -> np.ndarray:
         """The point's friction-pyramid edges as columns (3, 4), world frame (eq. 12).
@@ -229,13 +252,19 @@ class WholeBodyQP:
             if not np.all(np.isfinite(arr)):
                 raise NonFiniteInputError(f"whole-body QP: non-finite {name}")
 
-    def _update_rows(self, prog, qddot_of_x, qddot_bias, qddot_bounds, n_points, tau_s, scaling):
+    def _qddot_bounds(self, qddot_bounds):
+        q_max = self.config.qddot_max
+        return (-q_max, q_max) if qddot_bounds is None else qddot_bounds
+
+    def _update_rows(self, prog, qddot_of_x, qddot_bias, qddot_bounds, tau_s, scaling):
         cfg, jv = self.config, self.joint_v_index
         layout = prog.layout
-        lo, hi = (-cfg.qddot_max, cfg.qddot_max) if qddot_bounds is None else qddot_bounds
-        prog.accel.evaluator().UpdateCoefficients(
-            qddot_of_x[jv], lo - qddot_bias[jv], hi - qddot_bias[jv]
-        )
+        n_points = layout.n_lambda // 4
+        if prog.accel is not None:
+            lo, hi = self._qddot_bounds(qddot_bounds)
+            prog.accel.evaluator().UpdateCoefficients(
+                qddot_of_x[jv], lo - qddot_bias[jv], hi - qddot_bias[jv]
+            )
         if scaling is not None:
             prog.torque.evaluator().UpdateCoefficients(
                 np.hstack([np.diag(scaling.alpha), -np.diag(scaling.beta)]),
@@ -287,7 +316,7 @@ class WholeBodyQP:
         t_tick = time.perf_counter()
         self._check(H, c, q_joints, v_joints, points)
         cfg, jv = self.config, self.joint_v_index
-        prog = self.programs[adaptive]
+        prog = self._program(adaptive, len(points), accel_rows=False)
         layout = prog.layout
         v_joints = np.asarray(v_joints, float)
         scaling, e_S, v_S = None, None, None
@@ -301,7 +330,6 @@ class WholeBodyQP:
         generators = [self.generators(p) for p in points]
         force_of_x = generalized_force_map(points, generators, tau_of_x, jv, self.nv)
         qddot_of_x, qddot_bias, H_cholesky = eliminate_dynamics(H, c, force_of_x)
-        self._update_rows(prog, qddot_of_x, qddot_bias, qddot_bounds, len(points), tau_s, scaling)
 
         W, r = acceleration_tasks(cfg, tasks, self.nv, jv, q_joints, v_joints, points, com)
         Q, b = quadratic_cost(qddot_of_x, qddot_bias, W, r)
@@ -310,30 +338,30 @@ class WholeBodyQP:
         add_regularisation(
             Q, layout, tau_of_x, self.tau_max, weights, scaling, self.K_max, self.B_max
         )
-        prog.cost.evaluator().UpdateCoefficients(Q, b, 0.0, is_convex=True)
-
-        t0 = time.perf_counter()
-        result = self._solver.Solve(prog.prog, prog.x_prev, self._options)
-        elapsed = time.perf_counter() - t0
-        self.n_solves += 1
-        ok = result.is_success()
-        xs = result.GetSolution(prog.x) if ok else prog.x_prev
-        status = str(result.get_solution_result())
-        reason = "" if ok else _failure_reason(status)
-        if ok and not np.all(np.isfinite(xs)):
-            ok, xs, reason = False, prog.x_prev, "the solver returned a non-finite solution"
-        if ok:
-            prog.x_prev = xs
+        terms = (qddot_of_x, qddot_bias, qddot_bounds, tau_s, scaling, Q, b)
+        ok, xs, status, reason, elapsed = self._solve_program(prog, terms)
+        lo, hi = self._qddot_bounds(qddot_bounds)
+        qddot_j = qddot_of_x[jv] @ xs + qddot_bias[jv]
+        if ok and not np.all((qddot_j >= lo) & (qddot_j <= hi)):
+            # The acceleration bounds are rows only when needed: the optimum without them
+            # that meets them is the optimum with them (a convex program). None was
+            # active in the 402 ticks of the recorded wall fall (largest |qddot_j|
+            # 138 rad/s^2 of 500), and the 34 dense rows were a third of OSQP's setup.
+            with_rows = self._program(adaptive, len(points), accel_rows=True)
+            self.n_accel_row_solves += 1
+            ok, xs, status, reason, more = self._solve_program(with_rows, terms)
+            elapsed += more
         out = self._result(
             xs, layout, qddot_of_x, qddot_bias, H_cholesky, tau_of_x, scaling, e_S, v_S
         )
         qddot, tau, K, B = out
         lam = LAMBDA_SCALE * xs[layout.i_lambda]
         forces = [generators[i] @ lam[4 * i : 4 * i + 4] for i in range(len(points))]
-        residual = max(
-            (float(np.abs(p.J @ qddot + np.asarray(p.Jdot_v).reshape(3)).max()) for p in points),
-            default=0.0,
-        )
+        residual = 0.0
+        if points:
+            J_points = np.vstack([p.J for p in points])
+            Jdot_v_points = np.concatenate([np.asarray(p.Jdot_v).reshape(3) for p in points])
+            residual = float(np.abs(J_points @ qddot + Jdot_v_points).max())
         return WbqpResult(
             success=ok,
             status=status,
@@ -350,6 +378,38 @@ class WholeBodyQP:
             tick_time_s=time.perf_counter() - t_tick,
             x=xs.copy(),
         )
+
+    def _solve_program(self, prog: _Program, terms):
+        """Update ``prog`` with this tick's ``terms`` and solve it, warm-started.
+
+        Returns (success, x, status, reason, solve wall time [s]); on failure x is the
+        previous solution (a finite point to report from).
+        """
+        qddot_of_x, qddot_bias, qddot_bounds, tau_s, scaling, Q, b = terms
+        self._update_rows(prog, qddot_of_x, qddot_bias, qddot_bounds, tau_s, scaling)
+        prog.cost.evaluator().UpdateCoefficients(Q, b, 0.0, is_convex=True)
+        adaptive = prog.layout.n_gain > 0
+        n_lambda, n_capacity = prog.layout.n_lambda, 4 * self.max_points
+        x_last = self._x_last.get(adaptive)
+        if x_last is None:
+            x_last = self._x_last[adaptive] = np.zeros(n_capacity + prog.layout.nx - n_lambda)
+        x_start = np.concatenate([x_last[:n_lambda], x_last[n_capacity:]])
+        t0 = time.perf_counter()
+        result = self._solver.Solve(prog.prog, x_start, self._options)
+        elapsed = time.perf_counter() - t0
+        self.n_solves += 1
+        ok = result.is_success()
+        # x is the program's only decision vector: get_x_val() is it, without a lookup.
+        xs = result.get_x_val() if ok else x_start
+        status = str(result.get_solution_result())
+        reason = "" if ok else _failure_reason(status)
+        if ok and not np.all(np.isfinite(xs)):
+            ok, xs, reason = False, x_start, "the solver returned a non-finite solution"
+        if ok:
+            x_last[:n_lambda] = xs[:n_lambda]
+            x_last[n_lambda:n_capacity] = 0.0
+            x_last[n_capacity:] = xs[n_lambda:]
+        return ok, xs, status, reason, elapsed
 
     def _result(self, xs, layout, qddot_of_x, qddot_bias, H_cholesky, tau_of_x, scaling, e_S, v_S):
         """(qddot, tau, K, B) of the solution ``xs``, the gains and torques within bounds.

@@ -140,10 +140,14 @@ def acceleration_tasks(cfg, tasks: Tasks, nv, joint_v_index, q, qdot, points, co
         kd = cfg.posture_kd if tasks.posture_kd is None else tasks.posture_kd
         W[joint_v_index, joint_v_index] += w
         r[joint_v_index] += w * (kp * (tasks.q_ref - q) - kd * qdot)
-    for p in points:
-        a_p = -(np.asarray(p.Jdot_v).reshape(3) + cfg.contact_damping * p.velocity)
-        W += cfg.w_contact * p.J.T @ p.J
-        r += cfg.w_contact * p.J.T @ a_p
+    if points:
+        # All points' sticking tasks in one product (stacked 3-row blocks).
+        J_points = np.vstack([p.J for p in points])
+        a_points = -np.concatenate(
+            [np.asarray(p.Jdot_v).reshape(3) + cfg.contact_damping * p.velocity for p in points]
+        )
+        W += cfg.w_contact * (J_points.T @ J_points)
+        r += cfg.w_contact * (J_points.T @ a_points)
     return W, r
 
 
