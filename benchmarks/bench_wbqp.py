@@ -19,9 +19,9 @@ import time
 from pathlib import Path
 
 import numpy as np
-from fallctl.diagrams.threads import limit_blas_threads
 from recorded import load
 
+from fallctl.diagrams.threads import limit_blas_threads
 from fallctl.maths.wbqp.qp import WholeBodyQP
 
 

@@ -55,6 +55,7 @@ place (no symbolic expressions) and warm-starts from the previous solution.
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
 import numpy as np
 from pydrake.solvers import MathematicalProgram, OsqpSolver, SolverOptions
@@ -63,6 +64,7 @@ from scipy.linalg import lapack
 from fallctl.errors import NonFiniteInputError, WbqpInputError
 from fallctl.maths.polytope.friction import friction_pyramid_edges
 from fallctl.maths.wbqp.config import WbqpConfig
+from fallctl.maths.wbqp.program import WbqpProgram, failure_reason
 from fallctl.maths.wbqp.steps import (
     LAMBDA_SCALE,
     TAU_ACCEL_SCALE,
@@ -78,53 +80,25 @@ from fallctl.maths.wbqp.steps import (
 )
 from fallctl.maths.wbqp.terms import ContactPoint, Tasks, VariableLayout, WbqpResult
 
-_INF = np.inf
 # friction_pyramid_edges' rows (-,-), (-,+), (+,-), (+,+) in lambda's order (generators()).
 _EDGE_ORDER = [3, 2, 0, 1]
 
 
-class _Program:
-    """One MathematicalProgram of the whole-body QP over x (``VariableLayout``).
+@dataclass
+class _TickTerms:
+    """One tick's terms (``steps`` 1-5), shared by the solve and the result."""
 
-    Rows: in adaptive mode the compliant torques (|alpha k - beta b| <= 1), the variables'
-    box, and with ``accel_rows`` the joint accelerations (A_x x + a_0 within bounds).
-    """
-
-    def __init__(self, layout: VariableLayout, n_joints: int, accel_rows: bool):
-        self.layout = layout
-        nx = layout.nx
-        prog = self.prog = MathematicalProgram()
-        x = self.x = prog.NewContinuousVariables(nx, "x")
-        self.accel = None
-        if accel_rows:
-            self.accel = prog.AddLinearConstraint(
-                np.zeros((n_joints, nx)), np.full(n_joints, -_INF), np.full(n_joints, _INF), x
-            )
-        self.torque = None
-        if layout.n_gain:
-            n_gain = layout.n_gain
-            gains = np.concatenate([x[layout.i_k], x[layout.i_b]])
-            self.torque = prog.AddLinearConstraint(
-                np.zeros((n_gain, 2 * n_gain)), -np.ones(n_gain), np.ones(n_gain), gains
-            )
-        self.lb = np.zeros(nx)
-        self.ub = np.zeros(nx)
-        self.box = prog.AddBoundingBoxConstraint(self.lb, self.ub, x)
-        self.cost = prog.AddQuadraticCost(np.eye(nx), np.zeros(nx), x, is_convex=True)
-
-
-def _failure_reason(status: str) -> str:
-    """A failed solve's reason in words, from the solver's result code."""
-    if "Infeasible" in status:
-        return (
-            "no torques, gains and contact forces meet the torque limits, the acceleration "
-            f"bounds and the friction pyramids together ({status})"
-        )
-    if "IterationLimit" in status:
-        return f"OSQP stopped at its iteration limit before reaching its tolerances ({status})"
-    if "Unbounded" in status:
-        return f"the cost is unbounded below ({status})"
-    return f"the solver failed ({status})"
+    scaling: GainScaling | None
+    e_S: np.ndarray | None
+    v_S: np.ndarray | None
+    tau_s: np.ndarray
+    tau_of_x: np.ndarray
+    generators: list[np.ndarray]
+    qddot_of_x: np.ndarray
+    qddot_bias: np.ndarray
+    H_cholesky: np.ndarray
+    Q: np.ndarray
+    b: np.ndarray
 
 
 class WholeBodyQP:
@@ -199,7 +173,7 @@ class WholeBodyQP:
         self.n_solves = 0
         self.n_accel_row_solves = 0  # ticks whose bounds needed the acceleration rows
 
-    def _program(self, adaptive: bool, n_points: int, accel_rows: bool) -> _Program:
+    def _program(self, adaptive: bool, n_points: int, accel_rows: bool) -> WbqpProgram:
         """The program of a mode and a number of contact points, built on first use.
 
         One program per point count rather than one at the capacity with the unused
@@ -213,7 +187,7 @@ class WholeBodyQP:
             S = self.compliant_joints
             joints = self.torque_joints if adaptive else np.arange(self.n)
             layout = VariableLayout(4 * n_points, joints, S if adaptive else np.zeros(0, int))
-            prog = self._programs[key] = _Program(layout, self.n, accel_rows)
+            prog = self._programs[key] = WbqpProgram(layout, self.n, accel_rows)
         return prog
 
     def program(self, adaptive: bool, n_points: int | None = None) -> MathematicalProgram:
@@ -256,8 +230,14 @@ class WholeBodyQP:
         q_max = self.config.qddot_max
         return (-q_max, q_max) if qddot_bounds is None else qddot_bounds
 
-    def _update_rows(self, prog, qddot_of_x, qddot_bias, qddot_bounds, tau_s, scaling):
+    def _update_rows(self, prog, tick: _TickTerms, qddot_bounds):
         cfg, jv = self.config, self.joint_v_index
+        qddot_of_x, qddot_bias, tau_s, scaling = (
+            tick.qddot_of_x,
+            tick.qddot_bias,
+            tick.tau_s,
+            tick.scaling,
+        )
         layout = prog.layout
         n_points = layout.n_lambda // 4
         if prog.accel is not None:
@@ -315,33 +295,14 @@ class WholeBodyQP:
         """
         t_tick = time.perf_counter()
         self._check(H, c, q_joints, v_joints, points)
-        cfg, jv = self.config, self.joint_v_index
+        jv = self.joint_v_index
         prog = self._program(adaptive, len(points), accel_rows=False)
         layout = prog.layout
         v_joints = np.asarray(v_joints, float)
-        scaling, e_S, v_S = None, None, None
-        if adaptive:
-            S = self.compliant_joints
-            e = np.zeros(self.n) if q_gain_ref is None else np.asarray(q_gain_ref) - q_joints
-            e_S, v_S = e[S], v_joints[S]
-            scaling = gain_scaling(e_S, v_S, self.tau_max[S], self.e_min, self.v_min)
-        tau_s = torque_scale(np.diag(H)[jv], self.tau_max)
-        tau_of_x = torque_map(layout, tau_s, self.tau_max, scaling)
-        generators = [self.generators(p) for p in points]
-        force_of_x = generalized_force_map(points, generators, tau_of_x, jv, self.nv)
-        qddot_of_x, qddot_bias, H_cholesky = eliminate_dynamics(H, c, force_of_x)
-
-        W, r = acceleration_tasks(cfg, tasks, self.nv, jv, q_joints, v_joints, points, com)
-        Q, b = quadratic_cost(qddot_of_x, qddot_bias, W, r)
-        w_gain = cfg.w_gain if tasks.w_gain is None else tasks.w_gain
-        weights = (cfg.w_tau, cfg.w_lambda, w_gain)
-        add_regularisation(
-            Q, layout, tau_of_x, self.tau_max, weights, scaling, self.K_max, self.B_max
-        )
-        terms = (qddot_of_x, qddot_bias, qddot_bounds, tau_s, scaling, Q, b)
-        ok, xs, status, reason, elapsed = self._solve_program(prog, terms)
+        tick = self._assemble(layout, H, c, q_joints, v_joints, points, tasks, q_gain_ref, com)
+        ok, xs, status, reason, elapsed = self._solve_program(prog, tick, qddot_bounds)
         lo, hi = self._qddot_bounds(qddot_bounds)
-        qddot_j = qddot_of_x[jv] @ xs + qddot_bias[jv]
+        qddot_j = tick.qddot_of_x[jv] @ xs + tick.qddot_bias[jv]
         if ok and not np.all((qddot_j >= lo) & (qddot_j <= hi)):
             # The acceleration bounds are rows only when needed: the optimum without them
             # that meets them is the optimum with them (a convex program). None was
@@ -349,14 +310,11 @@ class WholeBodyQP:
             # 138 rad/s^2 of 500), and the 34 dense rows were a third of OSQP's setup.
             with_rows = self._program(adaptive, len(points), accel_rows=True)
             self.n_accel_row_solves += 1
-            ok, xs, status, reason, more = self._solve_program(with_rows, terms)
+            ok, xs, status, reason, more = self._solve_program(with_rows, tick, qddot_bounds)
             elapsed += more
-        out = self._result(
-            xs, layout, qddot_of_x, qddot_bias, H_cholesky, tau_of_x, scaling, e_S, v_S
-        )
-        qddot, tau, K, B = out
+        qddot, tau, K, B = self._result(xs, layout, tick)
         lam = LAMBDA_SCALE * xs[layout.i_lambda]
-        forces = [generators[i] @ lam[4 * i : 4 * i + 4] for i in range(len(points))]
+        forces = [tick.generators[i] @ lam[4 * i : 4 * i + 4] for i in range(len(points))]
         residual = 0.0
         if points:
             J_points = np.vstack([p.J for p in points])
@@ -379,15 +337,39 @@ class WholeBodyQP:
             x=xs.copy(),
         )
 
-    def _solve_program(self, prog: _Program, terms):
-        """Update ``prog`` with this tick's ``terms`` and solve it, warm-started.
+    def _assemble(self, layout, H, c, q_joints, v_joints, points, tasks, q_gain_ref, com):
+        """Steps 1-5 of ``steps``: scaling, torque map, dynamics elimination, cost."""
+        cfg, jv = self.config, self.joint_v_index
+        scaling, e_S, v_S = None, None, None
+        if layout.n_gain:
+            S = self.compliant_joints
+            e = np.zeros(self.n) if q_gain_ref is None else np.asarray(q_gain_ref) - q_joints
+            e_S, v_S = e[S], v_joints[S]
+            scaling = gain_scaling(e_S, v_S, self.tau_max[S], self.e_min, self.v_min)
+        tau_s = torque_scale(np.diag(H)[jv], self.tau_max)
+        tau_of_x = torque_map(layout, tau_s, self.tau_max, scaling)
+        generators = [self.generators(p) for p in points]
+        force_of_x = generalized_force_map(points, generators, tau_of_x, jv, self.nv)
+        qddot_of_x, qddot_bias, H_cholesky = eliminate_dynamics(H, c, force_of_x)
+        W, r = acceleration_tasks(cfg, tasks, self.nv, jv, q_joints, v_joints, points, com)
+        Q, b = quadratic_cost(qddot_of_x, qddot_bias, W, r)
+        w_gain = cfg.w_gain if tasks.w_gain is None else tasks.w_gain
+        weights = (cfg.w_tau, cfg.w_lambda, w_gain)
+        add_regularisation(
+            Q, layout, tau_of_x, self.tau_max, weights, scaling, self.K_max, self.B_max
+        )
+        return _TickTerms(
+            scaling, e_S, v_S, tau_s, tau_of_x, generators, qddot_of_x, qddot_bias, H_cholesky, Q, b
+        )
+
+    def _solve_program(self, prog: WbqpProgram, tick: _TickTerms, qddot_bounds):
+        """Update ``prog`` with this tick's terms and solve it, warm-started.
 
         Returns (success, x, status, reason, solve wall time [s]); on failure x is the
-        previous solution (a finite point to report from).
+        warm start (a finite point to report from).
         """
-        qddot_of_x, qddot_bias, qddot_bounds, tau_s, scaling, Q, b = terms
-        self._update_rows(prog, qddot_of_x, qddot_bias, qddot_bounds, tau_s, scaling)
-        prog.cost.evaluator().UpdateCoefficients(Q, b, 0.0, is_convex=True)
+        self._update_rows(prog, tick, qddot_bounds)
+        prog.cost.evaluator().UpdateCoefficients(tick.Q, tick.b, 0.0, is_convex=True)
         adaptive = prog.layout.n_gain > 0
         n_lambda, n_capacity = prog.layout.n_lambda, 4 * self.max_points
         x_last = self._x_last.get(adaptive)
@@ -402,7 +384,7 @@ class WholeBodyQP:
         # x is the program's only decision vector: get_x_val() is it, without a lookup.
         xs = result.get_x_val() if ok else x_start
         status = str(result.get_solution_result())
-        reason = "" if ok else _failure_reason(status)
+        reason = "" if ok else failure_reason(status)
         if ok and not np.all(np.isfinite(xs)):
             ok, xs, reason = False, x_start, "the solver returned a non-finite solution"
         if ok:
@@ -411,7 +393,7 @@ class WholeBodyQP:
             x_last[n_capacity:] = xs[n_lambda:]
         return ok, xs, status, reason, elapsed
 
-    def _result(self, xs, layout, qddot_of_x, qddot_bias, H_cholesky, tau_of_x, scaling, e_S, v_S):
+    def _result(self, xs, layout, tick: _TickTerms):
         """(qddot, tau, K, B) of the solution ``xs``, the gains and torques within bounds.
 
         OSQP meets the bounds to its tolerance; the servos apply exactly the clipped
@@ -420,7 +402,8 @@ class WholeBodyQP:
         """
         K = np.zeros(self.n)
         B = np.zeros(self.n)
-        tau_x = tau_of_x @ xs
+        scaling, e_S, v_S = tick.scaling, tick.e_S, tick.v_S
+        tau_x = tick.tau_of_x @ xs
         tau = tau_x.copy()
         if scaling is not None:
             S = self.compliant_joints
@@ -430,7 +413,8 @@ class WholeBodyQP:
         tau = np.clip(tau, -self.tau_max, self.tau_max)
         delta = np.zeros(self.nv)
         delta[self.joint_v_index] = tau - tau_x
-        qddot = qddot_of_x @ xs + qddot_bias + lapack.dpotrs(H_cholesky, delta, lower=1)[0]
+        correction = lapack.dpotrs(tick.H_cholesky, delta, lower=1)[0]
+        qddot = tick.qddot_of_x @ xs + tick.qddot_bias + correction
         return qddot, tau, K, B
 
 
