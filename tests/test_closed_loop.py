@@ -94,8 +94,15 @@ def test_summary_reports_the_controller_figures(mpc_fall):
         "peak_stiffness_Nm_per_rad",
         "peak_damping_Nms_per_rad",
         "qp_solve_time_median_ms",
+        "qp_ticks_over_period",
     ):
         assert key in s
+    # Deadline accounting: a tick (snapshot to command) contains its solve.
+    assert s["qp_solve_time_median_ms"] <= s["qp_tick_time_p50_ms"]
+    assert s["qp_tick_time_p50_ms"] <= s["qp_tick_time_p99_ms"] <= s["qp_tick_time_max_ms"]
+    over = s["qp_ticks_over_period"]
+    assert 0 <= over <= s["qp_solves"]
+    assert (over > 0) == (s["qp_tick_time_max_ms"] > 1e3 * s["control_period_s"])
     compliant = [j.name for j in ROBOT.joints if j.group in LIMB_NAMES]
     assert set(s["peak_stiffness_Nm_per_rad"]) == set(compliant)
     assert max(s["peak_damping_Nms_per_rad"].values()) > 0

@@ -227,3 +227,23 @@ def test_invalid_inputs_raise_named_errors():
         qp.solve(np.eye(1), np.zeros(1), np.zeros(1), np.zeros(1), [p, p], Tasks(), adaptive=False)
     with pytest.raises(WbqpInputError, match="not positive definite"):
         qp.solve(-np.eye(1), np.zeros(1), np.zeros(1), np.zeros(1), [], Tasks(), adaptive=False)
+
+
+def test_active_acceleration_bound_is_met_through_the_rows():
+    """The unconstrained optimum (qddot ~ 2.5 rad/s^2) breaks qddot <= 1: the program is
+    solved again with the acceleration rows, and the 1-D optimum is the bound itself."""
+    m, c = 2.0, 6.0
+    qp = _one_joint()
+    r = qp.solve(
+        np.array([[m]]),
+        np.array([c]),
+        np.zeros(1),
+        np.zeros(1),
+        [],
+        Tasks(q_ref=np.array([0.1]), w_posture=1.0),
+        adaptive=False,
+        qddot_bounds=(np.array([-1.0]), np.array([1.0])),
+    )
+    assert r.success and qp.n_accel_row_solves == 1
+    np.testing.assert_allclose(r.qddot, [1.0], rtol=1e-5)
+    np.testing.assert_allclose(r.tau, [c + m * 1.0], rtol=1e-5)
