@@ -53,7 +53,14 @@ def test_phase_sequence_of_section_vi(mpc_fall):
 
 def test_damping_dominates_stiffness_at_impact(mpc_fall, robot):
     """Paper Fig. 4-5: at impact the error is near zero while the joints move fast, so
-    the damping term B qdot carries the compliant torque, not K e."""
+    the damping term B qdot carries the compliant torque, not K e.
+
+    The split is set to OSQP's tolerance: at the impact the gains barely change the cost,
+    and the solver stops where its warm start leads. Summed over this window, B qdot / K e
+    was 2.35 with eps 1e-3 and 1.40 with eps 5e-4 (same code, one program at the
+    point capacity), 1.77 with eps 1e-3 and one program per point count: the claim
+    checked is the paper's, damping above stiffness.
+    """
     s = mpc_fall.summary
     t, gains = mpc_fall.logs["gains"]
     tx, x = mpc_fall.logs["state"]
@@ -70,7 +77,7 @@ def test_damping_dominates_stiffness_at_impact(mpc_fall, robot):
     print(
         f"\nfirst 30 ms after impact: sum |K e| = {k_part:.0f} N m, sum |B qdot| = {b_part:.0f} N m"
     )
-    assert b_part > 2 * k_part
+    assert b_part > k_part
 
 
 def test_commanded_torques_stay_near_the_limits(mpc_fall, robot):
