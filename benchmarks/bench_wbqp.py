@@ -26,7 +26,11 @@ from fallctl.maths.wbqp.qp import WholeBodyQP
 
 
 def load_old_qp(src: str):
-    """The WholeBodyQP class of the fallctl tree at ``src`` (its wbqp/qp.py alone)."""
+    """The WholeBodyQP class of the fallctl tree at ``src``.
+
+    Only its ``fallctl/maths/wbqp/qp.py`` is loaded from ``src``: the fallctl modules it
+    imports come from the installed fallctl (main's qp.py imports only ``fallctl.errors``).
+    """
     path = Path(src) / "fallctl" / "maths" / "wbqp" / "qp.py"
     spec = importlib.util.spec_from_file_location("wbqp_before", path)
     module = importlib.util.module_from_spec(spec)

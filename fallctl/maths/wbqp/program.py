@@ -39,6 +39,36 @@ class WbqpProgram:
         self.box = prog.AddBoundingBoxConstraint(self.lb, self.ub, x)
         self.cost = prog.AddQuadraticCost(np.eye(nx), np.zeros(nx), x, is_convex=True)
 
+    def update_rows(self, joint_v_index, tick, qddot_lo_hi, tau_bound, gain_ub, lambda_max):
+        """Write one tick's rows and box in place (no new constraint is ever added).
+
+        ``tick``: the tick's terms (``steps.TickTerms``); ``qddot_lo_hi``: joint
+        acceleration bounds [rad/s^2]; ``tau_bound``: |tau~| bound of the torque joints;
+        ``gain_ub``: (k, b) upper bounds (adaptive mode) or None; ``lambda_max``: bound
+        of each scaled generator weight of the tick's points.
+        """
+        layout = self.layout
+        if self.accel is not None:
+            lo, hi = qddot_lo_hi
+            bias = tick.qddot_bias[joint_v_index]
+            self.accel.evaluator().UpdateCoefficients(
+                tick.qddot_of_x[joint_v_index], lo - bias, hi - bias
+            )
+        if tick.scaling is not None:
+            self.torque.evaluator().UpdateCoefficients(
+                np.hstack([np.diag(tick.scaling.alpha), -np.diag(tick.scaling.beta)]),
+                -np.ones(layout.n_gain),
+                np.ones(layout.n_gain),
+            )
+        lb, ub = self.lb, self.ub
+        lb[:] = 0.0
+        ub[:] = 0.0
+        ub[layout.i_lambda] = lambda_max
+        lb[layout.i_tau], ub[layout.i_tau] = -tau_bound, tau_bound
+        if gain_ub is not None:
+            ub[layout.i_k], ub[layout.i_b] = gain_ub
+        self.box.evaluator().set_bounds(lb, ub)
+
 
 def failure_reason(status: str) -> str:
     """A failed solve's reason in words, from the solver's result code."""

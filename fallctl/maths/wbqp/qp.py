@@ -55,11 +55,9 @@ place (no symbolic expressions) and warm-starts from the previous solution.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
 
 import numpy as np
 from pydrake.solvers import MathematicalProgram, OsqpSolver, SolverOptions
-from scipy.linalg import lapack
 
 from fallctl.errors import NonFiniteInputError, WbqpInputError
 from fallctl.maths.polytope.friction import friction_pyramid_edges
@@ -69,8 +67,10 @@ from fallctl.maths.wbqp.steps import (
     LAMBDA_SCALE,
     TAU_ACCEL_SCALE,
     GainScaling,
+    TickTerms,
     acceleration_tasks,
     add_regularisation,
+    clipped_solution,
     eliminate_dynamics,
     gain_scaling,
     generalized_force_map,
@@ -82,23 +82,6 @@ from fallctl.maths.wbqp.terms import ContactPoint, Tasks, VariableLayout, WbqpRe
 
 # friction_pyramid_edges' rows (-,-), (-,+), (+,-), (+,+) in lambda's order (generators()).
 _EDGE_ORDER = [3, 2, 0, 1]
-
-
-@dataclass
-class _TickTerms:
-    """One tick's terms (``steps`` 1-5), shared by the solve and the result."""
-
-    scaling: GainScaling | None
-    e_S: np.ndarray | None
-    v_S: np.ndarray | None
-    tau_s: np.ndarray
-    tau_of_x: np.ndarray
-    generators: list[np.ndarray]
-    qddot_of_x: np.ndarray
-    qddot_bias: np.ndarray
-    H_cholesky: np.ndarray
-    Q: np.ndarray
-    b: np.ndarray
 
 
 class WholeBodyQP:
@@ -230,39 +213,6 @@ class WholeBodyQP:
         q_max = self.config.qddot_max
         return (-q_max, q_max) if qddot_bounds is None else qddot_bounds
 
-    def _update_rows(self, prog, tick: _TickTerms, qddot_bounds):
-        cfg, jv = self.config, self.joint_v_index
-        qddot_of_x, qddot_bias, tau_s, scaling = (
-            tick.qddot_of_x,
-            tick.qddot_bias,
-            tick.tau_s,
-            tick.scaling,
-        )
-        layout = prog.layout
-        n_points = layout.n_lambda // 4
-        if prog.accel is not None:
-            lo, hi = self._qddot_bounds(qddot_bounds)
-            prog.accel.evaluator().UpdateCoefficients(
-                qddot_of_x[jv], lo - qddot_bias[jv], hi - qddot_bias[jv]
-            )
-        if scaling is not None:
-            prog.torque.evaluator().UpdateCoefficients(
-                np.hstack([np.diag(scaling.alpha), -np.diag(scaling.beta)]),
-                -np.ones(layout.n_gain),
-                np.ones(layout.n_gain),
-            )
-        lb, ub = prog.lb, prog.ub
-        lb[:] = 0.0
-        ub[:] = 0.0
-        ub[layout.i_lambda[: 4 * n_points]] = cfg.force_max / LAMBDA_SCALE
-        joints = layout.torque_joints
-        bound = self.tau_max[joints] / tau_s[joints]
-        lb[layout.i_tau], ub[layout.i_tau] = -bound, bound
-        if scaling is not None:
-            ub[layout.i_k] = self.K_max / scaling.sigma_K
-            ub[layout.i_b] = self.B_max / scaling.sigma_B
-        prog.box.evaluator().set_bounds(lb, ub)
-
     def solve(
         self,
         H,
@@ -312,7 +262,9 @@ class WholeBodyQP:
             self.n_accel_row_solves += 1
             ok, xs, status, reason, more = self._solve_program(with_rows, tick, qddot_bounds)
             elapsed += more
-        qddot, tau, K, B = self._result(xs, layout, tick)
+        qddot, tau, K, B = clipped_solution(
+            xs, layout, tick, self.tau_max, self.K_max, self.B_max, self.joint_v_index
+        )
         lam = LAMBDA_SCALE * xs[layout.i_lambda]
         forces = [tick.generators[i] @ lam[4 * i : 4 * i + 4] for i in range(len(points))]
         residual = 0.0
@@ -358,17 +310,28 @@ class WholeBodyQP:
         add_regularisation(
             Q, layout, tau_of_x, self.tau_max, weights, scaling, self.K_max, self.B_max
         )
-        return _TickTerms(
+        return TickTerms(
             scaling, e_S, v_S, tau_s, tau_of_x, generators, qddot_of_x, qddot_bias, H_cholesky, Q, b
         )
 
-    def _solve_program(self, prog: WbqpProgram, tick: _TickTerms, qddot_bounds):
+    def _solve_program(self, prog: WbqpProgram, tick: TickTerms, qddot_bounds):
         """Update ``prog`` with this tick's terms and solve it, warm-started.
 
         Returns (success, x, status, reason, solve wall time [s]); on failure x is the
         warm start (a finite point to report from).
         """
-        self._update_rows(prog, tick, qddot_bounds)
+        joints = prog.layout.torque_joints
+        gain_ub = None
+        if tick.scaling is not None:
+            gain_ub = (self.K_max / tick.scaling.sigma_K, self.B_max / tick.scaling.sigma_B)
+        prog.update_rows(
+            self.joint_v_index,
+            tick,
+            self._qddot_bounds(qddot_bounds),
+            self.tau_max[joints] / tick.tau_s[joints],
+            gain_ub,
+            self.config.force_max / LAMBDA_SCALE,
+        )
         prog.cost.evaluator().UpdateCoefficients(tick.Q, tick.b, 0.0, is_convex=True)
         adaptive = prog.layout.n_gain > 0
         n_lambda, n_capacity = prog.layout.n_lambda, 4 * self.max_points
@@ -392,30 +355,6 @@ class WholeBodyQP:
             x_last[n_lambda:n_capacity] = 0.0
             x_last[n_capacity:] = xs[n_lambda:]
         return ok, xs, status, reason, elapsed
-
-    def _result(self, xs, layout, tick: _TickTerms):
-        """(qddot, tau, K, B) of the solution ``xs``, the gains and torques within bounds.
-
-        OSQP meets the bounds to its tolerance; the servos apply exactly the clipped
-        gains and the plant clamps the torques, so the torques and accelerations returned
-        are those of the clipped values (qddot corrected through H^-1).
-        """
-        K = np.zeros(self.n)
-        B = np.zeros(self.n)
-        scaling, e_S, v_S = tick.scaling, tick.e_S, tick.v_S
-        tau_x = tick.tau_of_x @ xs
-        tau = tau_x.copy()
-        if scaling is not None:
-            S = self.compliant_joints
-            K[S] = np.clip(scaling.sigma_K * xs[layout.i_k], 0.0, self.K_max)
-            B[S] = np.clip(scaling.sigma_B * xs[layout.i_b], 0.0, self.B_max)
-            tau[S] = K[S] * e_S - B[S] * v_S
-        tau = np.clip(tau, -self.tau_max, self.tau_max)
-        delta = np.zeros(self.nv)
-        delta[self.joint_v_index] = tau - tau_x
-        correction = lapack.dpotrs(tick.H_cholesky, delta, lower=1)[0]
-        qddot = tick.qddot_of_x @ xs + tick.qddot_bias + correction
-        return qddot, tau, K, B
 
 
 __all__ = [

@@ -178,12 +178,61 @@ def add_regularisation(Q, layout: VariableLayout, tau_of_x, tau_max, w, scaling,
     return Q
 
 
+@dataclass
+class TickTerms:
+    """One tick's terms (steps 1-5), shared by the solve and :func:`clipped_solution`."""
+
+    scaling: GainScaling | None
+    e_S: np.ndarray | None
+    v_S: np.ndarray | None
+    tau_s: np.ndarray
+    tau_of_x: np.ndarray
+    generators: list[np.ndarray]
+    qddot_of_x: np.ndarray
+    qddot_bias: np.ndarray
+    H_cholesky: np.ndarray
+    Q: np.ndarray
+    b: np.ndarray
+
+
+def clipped_solution(
+    xs, layout: VariableLayout, tick: TickTerms, tau_max, K_max, B_max, joint_v_index
+):
+    """(qddot, tau, K, B) of the solution ``xs``, the gains and torques within bounds.
+
+    ``tau_max`` [N m] over the joints, ``K_max`` [N m/rad] and ``B_max`` [N m s/rad] over
+    the compliant ones; ``joint_v_index`` the joints' velocity indices.
+
+    OSQP meets the bounds to its tolerance; the servos apply exactly the clipped
+    gains and the plant clamps the torques, so the torques and accelerations returned
+    are those of the clipped values (qddot corrected through H^-1).
+    """
+    K = np.zeros(len(tau_max))
+    B = np.zeros(len(tau_max))
+    scaling, e_S, v_S = tick.scaling, tick.e_S, tick.v_S
+    tau_x = tick.tau_of_x @ xs
+    tau = tau_x.copy()
+    if scaling is not None:
+        S = layout.compliant_joints
+        K[S] = np.clip(scaling.sigma_K * xs[layout.i_k], 0.0, K_max)
+        B[S] = np.clip(scaling.sigma_B * xs[layout.i_b], 0.0, B_max)
+        tau[S] = K[S] * e_S - B[S] * v_S
+    tau = np.clip(tau, -tau_max, tau_max)
+    delta = np.zeros(len(tick.qddot_bias))
+    delta[joint_v_index] = tau - tau_x
+    correction = lapack.dpotrs(tick.H_cholesky, delta, lower=1)[0]
+    qddot = tick.qddot_of_x @ xs + tick.qddot_bias + correction
+    return qddot, tau, K, B
+
+
 __all__ = [
     "LAMBDA_SCALE",
     "TAU_ACCEL_SCALE",
     "GainScaling",
+    "TickTerms",
     "acceleration_tasks",
     "add_regularisation",
+    "clipped_solution",
     "eliminate_dynamics",
     "gain_scaling",
     "generalized_force_map",
