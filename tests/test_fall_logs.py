@@ -4,11 +4,11 @@ import ctypes
 
 import numpy as np
 import pytest
-from fallctl.diagrams.threads import limit_blas_threads, loaded_openblas_libraries
-from fallctl.diagrams.wall_fall import MakeFallDiagram
 from pydrake.systems.analysis import Simulator
 
 from fallctl.config import load_scenario
+from fallctl.diagrams.threads import limit_blas_threads, loaded_openblas_libraries
+from fallctl.diagrams.wall_fall import MakeFallDiagram
 
 
 def test_derived_logs_are_what_the_systems_output():
