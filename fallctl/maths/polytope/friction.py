@@ -4,9 +4,10 @@ r"""Linearised friction cone of a contact (Samy et al. 2017, eq. 12).
 column is the contact normal, pointing toward the robot. A world-frame force on the robot
 ``F_c`` enters eq. 12 as ``E_c^T F_c``, so the world-frame rows are ``G_f = P E_c^T``.
 
-This module is meant as the one home of the pyramid's rows and edges: the polytope stage
-takes them from here, and the whole-body QP's contact-force parameterisation should (it
-still types its own edges, in a different order, in ``fallctl.maths.wbqp.qp``).
+This module is the one home of the pyramid's rows and edges: the polytope stage takes
+them from here, and so does the whole-body QP's contact-force parameterisation
+(``WholeBodyQP.generators``, which reorders the four edges to the column order its
+generator weights have always had).
 ``tests/test_friction.py`` checks them against a cone typed from its definition.
 """
 
