@@ -19,6 +19,7 @@ _API = {
     "LmpcConfig": "fallctl.maths.lmpc.limb",
     "PlannerConfig": "fallctl.maths.planner",
     "PlantDynamics": "fallctl.plant.dynamics",
+    "RobotDescription": "fallctl.model.description",
     "ROBOT": "fallctl.model.hrp4_class",
     "ReducedModelPlanner": "fallctl.maths.planner",
     "Scenario": "fallctl.config",
@@ -30,6 +31,8 @@ _API = {
     "limb_polytope": "fallctl.maths.polytope.limb",
     "load_scenario": "fallctl.config",
     "recombine": "fallctl.maths.lmpc.recombine",
+    "run_campaign": "fallctl.app.campaign",
+    "load_robot": "fallctl.model.robot_file",
     "run_comparison": "fallctl.app.compare",
     "run_fall": "fallctl.app.simulate",
 }

@@ -40,8 +40,9 @@ class PlannerConfig:
     variables, FDQP 2.2 / 5.2 ms median / p99 instead of 4.3 / 24.7 ms on recorded fall
     states). Both give the same k and the same shares except along eq. 28's flat
     directions (at k = 0, once braking is impossible), where the tie-break differs: on the
-    paper's fall the time to rest after impact is 0.857 s with "vertex" and 0.969 s with
-    "hrep" (0.890 s with "vertex" at w_alpha = 1e-4: the figure is set by the tie-break,
+    paper's fall the time to rest after impact was 0.857 s with "vertex" and 0.969 s with
+    "hrep", measured with the earlier whole-body QP assembly (0.890 s with "vertex" at
+    w_alpha = 1e-4: the figure is set by the tie-break,
     not by eq. 22-28). "vertex" stays the default until the tie-break is settled, so that
     speed is not bought with a different answer; see `fallctl.maths.fdqp.hrep`.
     ``lmpc_mode``: "sequential", "threads" or "stacked"; ``v_stop`` [m/s]: the stopping
