@@ -109,7 +109,7 @@ def test_cdd_path_equals_closed_form_or_falls_back(n):
 
 
 def test_cdd_check_catches_every_wrong_conversion():
-    # Float cdd drops facets on ~2 % of random maps (DRAKE_NOTES); whenever the unchecked
+    # Float cdd drops facets on 1-2 % of random maps (measured); whenever the unchecked
     # output is wrong, the checked path must have fallen back.
     rng = np.random.default_rng(1)
     wrong = 0

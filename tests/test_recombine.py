@@ -35,7 +35,7 @@ def test_sum_of_virtual_coms_equals_integrated_com(plan):
         traj.s[1:], recombine_positions(s0, [X[:, :3] for X in X_c]), rtol=0, atol=1e-12
     )
     np.testing.assert_allclose(traj.sdot[1:], sum(X[:, 3:] for X in X_c), rtol=0, atol=1e-12)
-    # The naive sum of the virtual CoMs is off by (L - 1) s0 (PAPER_NOTES).
+    # The naive sum of the virtual CoMs is off by (L - 1) s0: each starts at s0.
     naive = sum(X[:, :3] for X in X_c)
     np.testing.assert_allclose(naive - traj.s[1:], np.tile(3 * s0, (N, 1)), atol=1e-12)
 

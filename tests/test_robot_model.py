@@ -1,4 +1,4 @@
-"""The HRP-4-class model against the spec sheet (shared/models/hrp4_class_spec.md)."""
+"""The HRP-4-class model against its published spec (Kaneko et al. IROS 2011, retyped)."""
 
 import dataclasses
 import math

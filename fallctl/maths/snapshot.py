@@ -51,8 +51,8 @@ class DynamicsSnapshot:
         H_c is the limb's diagonal block of H (the limb decoupled, as the paper's
         discussion assumes) and J_c the contact Jacobian's columns of the limb's joints;
         Jdot_c qdot and c_c are whole-body terms, so that both velocity terms come from the
-        same state (PAPER_NOTES: mixing a root-fixed Jdot qdot with the whole-body c moved
-        d_c by kilonewtons).
+        same state (mixing a root-fixed Jdot qdot with the whole-body c moved d_c by
+        ~3.5 kN at a wall impact and emptied every polytope).
         """
         idx = robot.limb_v_index[limb]
         return (

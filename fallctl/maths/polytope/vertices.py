@@ -33,7 +33,8 @@ VERTEX_TOL = 1e-9
 """Relative tolerance [-] (of ``max |h|``) on feasibility, incidence and duplicate vertices.
 
 Well above the rounding of the vertex computations (~1e-13, ~1e-10 next to 1e-6-thin facets)
-and below the thinnest facets that matter (~1e-6 in symmetric poses, PAPER_NOTES)."""
+and below the thinnest facets that matter (~1e-6: hip-yaw, hip-roll and ankle-roll
+columns of C_c parallel to ~1e-6 in symmetric poses)."""
 
 _I1, _I2 = [1, 2, 0], [2, 0, 1]
 

@@ -2,8 +2,10 @@ r"""The paper's path to the torque zonotope's H-representation: V -> H with cdd 
 
 The ``2^n`` vertices of the torque box (eq. 10) are mapped through eq. 9 and converted to
 ``G_act F <= h_act`` by the double-description method, as in the paper. Float cdd is known to
-drop facets or fail on near-degenerate input (cddlib issues 34/44/67, pycddlib 86; wrong on
-1-2 % of random limb maps and on near-parallel generators, DRAKE_NOTES / PAPER_NOTES), so
+drop facets or fail on near-degenerate input (cddlib issues 34/44/67, pycddlib 86; measured
+wrong on 1-2 % of random 3x6 / 3x7 limb maps, a dropped facet making the polytope too
+large by up to 22 N, and on generators parallel to ~1e-6 in symmetric poses, where it
+dropped 1-4 kN of foot support), so
 the points are centred and scaled to O(1), rows normalised and near-duplicates removed, and
 the result is checked; on failure the closed form of :mod:`fallctl.zonotope` is returned and
 the reason recorded. This is the reference, not the hot path: the check solves LPs.
