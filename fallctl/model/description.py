@@ -16,8 +16,7 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from fallctl.errors import ModelError
-from fallctl.model.spec import JointSpec, LimbSpec
+from fallctl.model.spec import JointSpec, LimbSpec, RobotLookups
 
 
 # --- the file's schema (field names are the YAML keys) ---------------------------------
@@ -154,7 +153,7 @@ class AddedShape:
 
 
 @dataclass(frozen=True)
-class RobotDescription:
+class RobotDescription(RobotLookups):
     """A checked robot: what every layer above the model reads about the robot.
 
     The runtime counterpart of :class:`fallctl.model.spec.RobotSpec` without the link
@@ -184,35 +183,6 @@ class RobotDescription:
     wall_distance_m: float | None = None
     push_point_m: tuple[float, float, float] | None = None
     description: str = ""
-
-    @property
-    def joint_names(self) -> tuple[str, ...]:
-        """Actuated joint names in the URDF's order (the table order)."""
-        return tuple(j.name for j in self.joints)
-
-    def joint(self, name: str) -> JointSpec:
-        """The joint called ``name``; ModelError lists the valid names otherwise."""
-        for j in self.joints:
-            if j.name == name:
-                return j
-        raise ModelError(
-            f"robot '{self.name}': unknown joint '{name}'; valid joints: "
-            f"{', '.join(self.joint_names)}"
-        )
-
-    def limb(self, name: str) -> LimbSpec:
-        """The limb called ``name`` (lh, rh, lf, rf)."""
-        if name not in self.limbs:
-            raise ModelError(f"unknown limb '{name}'; valid limbs: {', '.join(self.limbs)}")
-        return self.limbs[name]
-
-    def pose(self, name: str) -> dict[str, float]:
-        """Joint angles [rad] of a named pose; joints not listed are at zero."""
-        if name not in self.poses:
-            raise ModelError(
-                f"robot '{self.name}': unknown pose '{name}'; valid poses: {', '.join(self.poses)}"
-            )
-        return dict(self.poses[name])
 
     @property
     def pad_geometries(self) -> set[str]:

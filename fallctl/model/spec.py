@@ -113,8 +113,47 @@ class LimbSpec:
         return patch_corners(self.patch_size)
 
 
+class RobotLookups:
+    """Name lookups shared by :class:`RobotSpec` and the robot file's description.
+
+    Needs ``name``, ``joints``, ``limbs`` and ``poses``; every miss is a ModelError that
+    names the robot and lists the valid names.
+    """
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        """Actuated joint names in table order."""
+        return tuple(j.name for j in self.joints)
+
+    def joint(self, name: str) -> JointSpec:
+        """The joint called ``name``."""
+        for j in self.joints:
+            if j.name == name:
+                return j
+        raise ModelError(
+            f"robot '{self.name}': unknown joint '{name}'; valid joints: "
+            f"{', '.join(self.joint_names)}"
+        )
+
+    def limb(self, name: str) -> LimbSpec:
+        """The limb called ``name`` (lh, rh, lf, rf)."""
+        if name not in self.limbs:
+            raise ModelError(
+                f"robot '{self.name}': unknown limb '{name}'; valid limbs: {', '.join(self.limbs)}"
+            )
+        return self.limbs[name]
+
+    def pose(self, name: str) -> dict[str, float]:
+        """Joint angles [rad] of a named pose; joints not listed are at zero."""
+        if name not in self.poses:
+            raise ModelError(
+                f"robot '{self.name}': unknown pose '{name}'; valid poses: {', '.join(self.poses)}"
+            )
+        return dict(self.poses[name])
+
+
 @dataclass(frozen=True)
-class RobotSpec:
+class RobotSpec(RobotLookups):
     """The whole table: links, joints (in tree order), limbs and named poses [rad].
 
     Also the few facts other modules need about bodies: ``torso_body`` (pushed on its
@@ -136,33 +175,9 @@ class RobotSpec:
     sketch_chains: dict[str, tuple[str, ...]] = field(default_factory=dict)
 
     @property
-    def joint_names(self) -> tuple[str, ...]:
-        """Actuated joint names in tree order."""
-        return tuple(j.name for j in self.joints)
-
-    @property
     def total_mass(self) -> float:
         """Sum of link masses [kg]."""
         return sum(link.mass for link in self.links)
-
-    def joint(self, name: str) -> JointSpec:
-        """The joint called ``name``; ModelError lists the valid names otherwise."""
-        for j in self.joints:
-            if j.name == name:
-                return j
-        raise ModelError(f"unknown joint '{name}'; valid joints: {', '.join(self.joint_names)}")
-
-    def limb(self, name: str) -> LimbSpec:
-        """The limb called ``name`` (lh, rh, lf, rf)."""
-        if name not in self.limbs:
-            raise ModelError(f"unknown limb '{name}'; valid limbs: {', '.join(self.limbs)}")
-        return self.limbs[name]
-
-    def pose(self, name: str) -> dict[str, float]:
-        """Joint angles [rad] of a named pose; joints not listed are at zero."""
-        if name not in self.poses:
-            raise ModelError(f"unknown pose '{name}'; valid poses: {', '.join(self.poses)}")
-        return dict(self.poses[name])
 
     def validate(self) -> None:
         """Check the table's physics.
