@@ -19,6 +19,7 @@ from scipy import stats
 from scipy.stats import qmc
 
 from fallctl.app.campaign_spec import CampaignSpec, Distribution
+from fallctl.errors import CampaignError
 
 
 def unit_points(sampler: str, n: int, d: int, seed: int) -> np.ndarray:
@@ -33,7 +34,7 @@ def unit_points(sampler: str, n: int, d: int, seed: int) -> np.ndarray:
             return qmc.Sobol(d, scramble=True, seed=seed).random(n)
     if sampler == "latin":
         return qmc.LatinHypercube(d, seed=seed).random(n)
-    raise ValueError(f"unknown sampler '{sampler}'")
+    raise CampaignError(f"unknown sampler '{sampler}'")
 
 
 def inverse_cdf(dist: Distribution, u: np.ndarray) -> np.ndarray:

@@ -22,6 +22,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 
+from fallctl.errors import CampaignError
+
 Z95 = float(stats.norm.ppf(0.975))  # 1.959964: two-sided 95 %
 
 
@@ -34,7 +36,7 @@ def wilson_interval(successes: int, n: int, z: float = Z95) -> tuple[float, floa
     if n == 0:
         return math.nan, math.nan
     if not 0 <= successes <= n:
-        raise ValueError(f"successes = {successes} outside [0, n = {n}]")
+        raise CampaignError(f"successes = {successes} outside [0, n = {n}]")
     z2 = z * z
     centre = (successes + z2 / 2) / (n + z2)
     half = z * math.sqrt(successes * (n - successes) / n + z2 / 4) / (n + z2)
@@ -81,7 +83,7 @@ def paired_difference(success_1, success_2, z: float = Z95) -> PairedDifference:
     s1 = np.asarray(success_1, bool)
     s2 = np.asarray(success_2, bool)
     if s1.shape != s2.shape:
-        raise ValueError(f"paired outcomes of different lengths: {s1.shape} and {s2.shape}")
+        raise CampaignError(f"paired outcomes of different lengths: {s1.shape} and {s2.shape}")
     n = len(s1)
     a = int(np.sum(s1 & s2))
     b = int(np.sum(s1 & ~s2))
