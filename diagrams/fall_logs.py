@@ -6,8 +6,10 @@ contact monitor's summary. Every other 1 ms signal is a function of those sample
 computed here after the run, with the same expressions the loop would have evaluated at
 the same sample times: the commanded torque (``servo_law`` of the logged state and
 command, bit-for-bit the servo's ``robot.tau_commanded``), the applied torque (its
-saturation), the CoM position and velocity (the plant's own functions on the logged
-state), the momentum M sdot and the push force (a function of time). Each Python output
+saturation), the CoM position and velocity, the centroidal angular momentum L and the
+torso's orientation (the plant's own functions on the logged state), the momentum M sdot,
+the contact moment about the CoM (from the logged contact wrench) and the push force (a
+function of time). Each Python output
 logged at 1 ms cost one Python call per plant step in the loop (50-130 us each).
 """
 
@@ -42,26 +44,55 @@ def contact_logs(summary: Log) -> dict[str, Log]:
     return {name: (t.copy(), s[:, sl].copy()) for name, sl in CONTACT_SLICES.items()}
 
 
-def com_logs(state: Log, plant) -> dict[str, Log]:
-    """CoM position s [m], velocity sdot [m/s] and momentum M sdot [kg m/s], world frame.
+def com_logs(state: Log, plant, torso=None) -> dict[str, Log]:
+    """CoM and centroidal signals on each logged state, world frame.
 
-    The plant's ``CalcCenterOfMassPositionInWorld`` and
-    ``CalcCenterOfMassTranslationalVelocityInWorld`` on each logged state.
+    CoM position s [m], velocity sdot [m/s] and momentum M sdot [kg m/s] (the plant's
+    ``CalcCenterOfMassPositionInWorld`` and ``CalcCenterOfMassTranslationalVelocityInWorld``);
+    the centroidal angular momentum L [kg m^2/s], the angular momentum about s
+    (``CalcSpatialMomentumInWorldAboutPoint`` at s: the angular part of Euler's equation,
+    dL/dt = sum_c (p_c - s) x f_c, that the paper's eq. 37 leaves out); and, when the
+    ``torso`` body is given, its orientation R_WT as a unit quaternion (w, x, y, z) [1].
     """
     t, x = state
     context = plant.CreateDefaultContext()
     mass = plant.CalcTotalMass(context)
     s = np.zeros((len(t), 3))
     sdot = np.zeros((len(t), 3))
+    L = np.zeros((len(t), 3))
+    quat = np.zeros((len(t), 4))
     for k in range(len(t)):
         plant.SetPositionsAndVelocities(context, x[k])
         s[k] = plant.CalcCenterOfMassPositionInWorld(context)
         sdot[k] = plant.CalcCenterOfMassTranslationalVelocityInWorld(context)
-    return {
+        L[k] = plant.CalcSpatialMomentumInWorldAboutPoint(context, s[k]).rotational()
+        if torso is not None:
+            quat[k] = torso.EvalPoseInWorld(context).rotation().ToQuaternion().wxyz()
+    out = {
         "com_position": (t.copy(), s),
         "com_velocity": (t.copy(), sdot),
         "com_momentum": (t.copy(), mass * sdot),
+        "angular_momentum": (t.copy(), L),
     }
+    if torso is not None:
+        out["torso_orientation"] = (t.copy(), quat)
+    return out
+
+
+def contact_moment_log(com_position: Log, contact_wrench: Log) -> Log:
+    """The contact forces' moment about the CoM, sum_c (p_c - s) x f_c [N m], world frame.
+
+    From the logged wrench (moment M_O about the world origin, then force F) and CoM s:
+    M_O - s x F. The wrench logged at t_k is the result of the plant step (t_{k-1}, t_k],
+    whose contact points come from the geometry at its start, so the moment is taken about
+    s(t_{k-1}) (s(t_0) for the first sample, whose wrench precedes any step). Measured on
+    the paper's fall under the stiff PD (1.2 s, after the push): integrated, this moment
+    matches the change of the logged L to 1.4e-4 of max |L|; about s(t_k) to 6.3e-3.
+    """
+    t, s = com_position
+    _, w = contact_wrench
+    s_start = np.vstack([s[:1], s[:-1]]) if len(s) else s
+    return t.copy(), w[:, :3] - np.cross(s_start, w[:, 3:])
 
 
 def push_log(t: np.ndarray, push) -> Log:
@@ -69,4 +100,4 @@ def push_log(t: np.ndarray, push) -> Log:
     return t.copy(), np.array([push.force_at(tk) for tk in t]).reshape(len(t), 3)
 
 
-__all__ = ["com_logs", "contact_logs", "push_log", "torque_logs"]
+__all__ = ["com_logs", "contact_logs", "contact_moment_log", "push_log", "torque_logs"]

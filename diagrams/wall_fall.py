@@ -18,7 +18,13 @@ from pydrake.systems.primitives import LogVectorOutput, PassThrough, VectorLogSi
 
 from fallctl.config import Scenario
 from fallctl.diagrams.controllers import add_controller, check_controller
-from fallctl.diagrams.fall_logs import com_logs, contact_logs, push_log, torque_logs
+from fallctl.diagrams.fall_logs import (
+    com_logs,
+    contact_logs,
+    contact_moment_log,
+    push_log,
+    torque_logs,
+)
 from fallctl.diagrams.threads import limit_blas_threads
 from fallctl.plant.scene import Scene, add_scene, initial_state
 from fallctl.systems.monitors import ContactMonitor
@@ -37,6 +43,10 @@ SIGNALS = {
     "com_position": ("m", "CoM position, world"),
     "com_velocity": ("m/s", "CoM velocity, world"),
     "com_momentum": ("kg m/s", "CoM linear momentum, world"),
+    "angular_momentum": ("kg m^2/s", "centroidal angular momentum L (about the CoM), world"),
+    "torso_orientation": ("1", "torso body orientation R_WT, unit quaternion (w, x, y, z)"),
+    "contact_wrench": ("N m, N", "environment contact moment about the world origin, force"),
+    "contact_moment_com": ("N m", "environment contact moment about the CoM, world"),
     "push_force": ("N", "push force, world"),
     "servo_command": ("rad, rad/s, N m/rad, N m s/rad, N m", "servo q_ref, v_ref, K, B, tau_ff"),
     "gains": ("N m/rad, N m s/rad", "whole-body QP stiffness K then damping B, table order"),
@@ -89,7 +99,9 @@ class FallDiagram:
             torque_logs(out["state"], raw["servo_command"], self.scene.robot, plant.num_positions())
         )
         out.update(contact_logs(raw.pop("contact_summary")))
-        out.update(com_logs(out["state"], plant))
+        torso = plant.GetBodyByName(self.scene.robot.spec.torso_body)
+        out.update(com_logs(out["state"], plant, torso))
+        out["contact_moment_com"] = contact_moment_log(out["com_position"], out["contact_wrench"])
         out["push_force"] = push_log(out["state"][0], self.push)
         out.update(raw)
         return out

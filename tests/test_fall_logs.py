@@ -28,11 +28,14 @@ def test_derived_logs_are_what_the_systems_output():
             port = servo.GetOutputPort(f"robot.{name}").Eval(sc)
             np.testing.assert_array_equal(logs[name][1][-1], port)
         pc = plant.GetMyContextFromRoot(context)
+        s = plant.CalcCenterOfMassPositionInWorld(pc)
+        np.testing.assert_array_equal(logs["com_position"][1][-1], s)
         np.testing.assert_array_equal(
-            logs["com_position"][1][-1], plant.CalcCenterOfMassPositionInWorld(pc)
+            logs["angular_momentum"][1][-1],
+            plant.CalcSpatialMomentumInWorldAboutPoint(pc, s).rotational(),
         )
         cc = contact.GetMyContextFromRoot(context)
-        for name in ("limb_forces", "limb_touch", "wall_touch", "strike_forces"):
+        for name in ("limb_forces", "limb_touch", "wall_touch", "strike_forces", "contact_wrench"):
             port = contact.GetOutputPort(f"contact.{name}").Eval(cc)
             np.testing.assert_array_equal(logs[name][1][-1], port)
         np.testing.assert_array_equal(logs["push_force"][1][-1], fall.push.force_at(t))

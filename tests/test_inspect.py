@@ -17,6 +17,9 @@ def test_inspect_dumps_every_stage(tmp_path, capsys):
         assert key in d
     M = np.array(d["M"])
     assert M.shape == (40, 40) and np.allclose(M, M.T)
+    A_L, L = np.array(d["A_L"]), np.array(d["angular_momentum_Nms"])
+    assert A_L.shape == (3, 40) and "angular momentum about the CoM L" in out
+    np.testing.assert_allclose(A_L @ np.array(d["v"]), L, atol=1e-9 * np.linalg.norm(L))
     for limb in ("lh", "rh", "lf", "rf"):
         e = d["limbs"][limb]
         for key in (

@@ -54,6 +54,13 @@ def _cmd_simulate(args) -> int:
     print(
         f"  peak |tau_cmd| / tau_max: {s['peak_torque_ratio']:.2f} ({s['peak_torque_ratio_joint']})"
     )
+    if s.get("peak_angular_momentum_Nms") is not None:
+        print(
+            f"  angular momentum about the CoM: peak {s['peak_angular_momentum_Nms']:.3f} "
+            f"N m s after impact (t = {s['peak_angular_momentum_time_s']:.3f} s), "
+            f"{s['final_angular_momentum_Nms']:.3f} N m s at rest (or at the end); "
+            f"trunk turned {math.degrees(s['trunk_rotation_rad'] or 0.0):.1f} deg"
+        )
     if s["nan_detected"]:
         print(f"  NaN detected at t = {s['nan_time_s']:.4f} s: the run stopped there")
     if s.get("error"):

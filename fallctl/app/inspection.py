@@ -3,7 +3,8 @@
 The scenario is simulated (adaptive-mpc diagram) up to the instant the impact is predicted
 (``at="impact"``) or to a time T, and the planning chain runs once at that state: per limb
 the force map (eq. 7-9) and the polytope (eq. 10-13), the force distribution (eq. 14-30),
-the limb MPCs (eq. 31-36) and the recombined CoM trajectory (eq. 37).
+the limb MPCs (eq. 31-36) and the recombined CoM trajectory (eq. 37); and the state's
+centroidal angular momentum L with its matrix A_L (L = A_L v, which the paper leaves out).
 """
 
 from __future__ import annotations
@@ -55,6 +56,8 @@ def _dump(step: PlanStep, snap, robot, surfaces, mu) -> dict:
         "mass_kg": snap.mass,
         "com_m": arr(snap.com),
         "com_velocity_mps": arr(snap.com_velocity),
+        "angular_momentum_Nms": arr(snap.L),
+        "A_L": arr(snap.A_L),
         "success": step.success,
         "reason": step.reason,
         "timings_s": step.timings,
@@ -144,7 +147,9 @@ def format_summary(dump: dict) -> str:
     f0 = lambda v: "(" + ", ".join(f"{x:7.0f}" for x in v) + ")"  # noqa: E731
     lines = [
         f"state at t = {dump['t_s']:.3f} s: CoM {f3(dump['com_m'])} m, "
-        f"velocity {f3(dump['com_velocity_mps'])} m/s, mass {dump['mass_kg']:.2f} kg"
+        f"velocity {f3(dump['com_velocity_mps'])} m/s, mass {dump['mass_kg']:.2f} kg",
+        f"  angular momentum about the CoM L {f3(dump['angular_momentum_Nms'])} kg m^2/s "
+        f"(|L| {np.linalg.norm(dump['angular_momentum_Nms']):.3f}), world",
     ]
     for c, e in dump["limbs"].items():
         if "error" in e:

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fallctl.app.centroidal import AngularMetrics, angular_metrics
 from fallctl.model.spec import LIMB_NAMES, STRIKE_GROUPS
 
 LogDict = dict[str, tuple[np.ndarray, np.ndarray]]
@@ -186,7 +187,9 @@ class FallMetrics:
     Per-limb values are keyed by lh, rh, lf, rf, per-joint values by joint name, strikes
     by group. Impact-relative metrics are None when no hand ever touched a surface;
     ``time_to_rest_s`` is None when the CoM speed never stays below the rest speed;
-    ``rest_time_s`` [s] is the absolute time it comes to rest (not a CSV column).
+    ``rest_time_s`` [s] is the absolute time it comes to rest (not a CSV column);
+    ``angular`` the centroidal angular-momentum figures (:mod:`fallctl.app.centroidal`),
+    three CSV columns: peak |L| after impact and |L| at rest [N m s], trunk rotation [rad].
     """
 
     impact_time_s: float | None
@@ -202,6 +205,7 @@ class FallMetrics:
     strikes: dict[str, bool]
     failure: bool
     rest_time_s: float | None = None
+    angular: AngularMetrics = AngularMetrics()
 
     @property
     def peak_torque_ratio(self) -> float:
@@ -233,6 +237,9 @@ class FallMetrics:
             "peak_torque_joint": self.peak_torque_joint,
             "max_saturated_s": self.max_saturated_s,
             "saturated_joints": sum(v > 0 for v in self.saturated_s.values()),
+            "peak_angular_momentum_Nms": self.angular.peak_Nms,
+            "final_angular_momentum_Nms": self.angular.final_Nms,
+            "trunk_rotation_rad": self.angular.trunk_rotation_rad,
         }
         row.update({f"strike_{g}": v for g, v in self.strikes.items()})
         row.update({f"strike_peak_{g}_N": v for g, v in self.strike_peak_N.items()})
@@ -264,7 +271,8 @@ def compute_metrics(
     ----------
     logs
         ``{name: (t [s], samples)}`` with at least state, tau_commanded, limb_forces,
-        limb_touch, wall_touch, strike_forces, com_position and com_velocity.
+        limb_touch, wall_touch, strike_forces, com_position and com_velocity; with
+        angular_momentum and torso_orientation for the angular figures.
     tau_max
         (n,) torque limits [N m], table joint order (that of ``tau_commanded``).
     q_index
@@ -318,6 +326,7 @@ def compute_metrics(
         strikes=struck,
         failure=any(struck[g] for g in FAILURE_GROUPS),
         rest_time_s=rest,
+        angular=angular_metrics(logs, t_impact, rest),
     )
 
 

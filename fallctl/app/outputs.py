@@ -28,8 +28,9 @@ def summarize(
     """The run's summary figures (see ``summary.json`` in the README).
 
     The figures a comparison also reports (impact, rest, peak forces and torque ratio,
-    final speed, strikes) are those of :func:`~fallctl.app.metrics.compute_metrics`, computed
-    once there; ``tau_max`` [N m], ``q_index`` and ``joint_names`` are the table's, in its
+    final speed, strikes, angular momentum and trunk rotation) are those of
+    :func:`~fallctl.app.metrics.compute_metrics`, computed once there; ``tau_max``
+    [N m], ``q_index`` and ``joint_names`` are the table's, in its
     joint order, ``rest_speed_mps`` [m/s] the scenario's rest speed.
     """
     t, wall = logs["wall_touch"]
@@ -58,6 +59,11 @@ def summarize(
         # The first sample precedes the first plant step: no contact results yet.
         "feet_on_ground_throughout": bool(t.size > 1 and (touch[1:, feet] > 0.5).all()),
         "peak_strike_force_N": m.strike_peak_N,
+        "peak_angular_momentum_Nms": m.angular.peak_Nms,
+        "peak_angular_momentum_time_s": m.angular.peak_time_s,
+        "final_angular_momentum_Nms": m.angular.final_Nms,
+        "final_angular_momentum": m.angular.final,
+        "trunk_rotation_rad": m.angular.trunk_rotation_rad,
     }
 
 
@@ -96,10 +102,11 @@ def plot_run(
     impact_time: float | None,
     title: str,
 ) -> list[Path]:
-    """Write the three standard plots.
+    """Write the standard plots.
 
-    CoM linear momentum per axis, contact-force norms per
-    limb, joint torques relative to their limits. Returns the written paths.
+    CoM linear momentum per axis, the centroidal angular momentum (when logged),
+    contact-force norms per limb, joint torques relative to their limits. Returns the
+    written paths.
     """
     import matplotlib
 
@@ -122,6 +129,8 @@ def plot_run(
     axes[0].set_title(f"CoM linear momentum - {title}")
     axes[-1].set_xlabel("time [s]")
     written.append(_save(fig, out_dir / "com_momentum.png"))
+    if "angular_momentum" in logs:
+        written.append(_plot_angular_momentum(plt, out_dir, logs, mark, title))
 
     t, f = logs["limb_forces"]
     norms = np.linalg.norm(f.reshape(len(t), 4, 3), axis=2)
@@ -155,6 +164,23 @@ def plot_run(
     fig.suptitle(f"Commanded joint torques relative to their limits - {title}")
     written.append(_save(fig, out_dir / "torque_ratios.png"))
     return written
+
+
+def _plot_angular_momentum(plt, out_dir: Path, logs: LogDict, mark, title: str) -> Path:
+    """``angular_momentum.png``: L about the CoM per axis and |L| [kg m^2/s], world frame."""
+    t, L = logs["angular_momentum"]
+    fig, axes = plt.subplots(4, 1, figsize=(8, 8.5), sharex=True)
+    for i, ax in enumerate(axes[:3]):
+        ax.plot(t, L[:, i], color="C2")
+        ax.set_ylabel(f"L_{'xyz'[i]} [kg m^2/s]")
+    axes[3].plot(t, np.linalg.norm(L, axis=1), color="k")
+    axes[3].set_ylabel("|L| [kg m^2/s]")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+        mark(ax)
+    axes[0].set_title(f"Centroidal angular momentum (about the CoM) - {title}")
+    axes[-1].set_xlabel("time [s]")
+    return _save(fig, out_dir / "angular_momentum.png")
 
 
 def _save(fig, path: Path) -> Path:

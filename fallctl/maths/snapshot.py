@@ -3,7 +3,9 @@
 The planner (polytopes, eq. 5-13) and the whole-body QP (eq. 1) need the same quantities
 at the same state: the mass matrix H, the bias c (Coriolis and gravity, the paper's c in
 eq. 5), contact-point Jacobians and their bias accelerations Jdot qdot, the CoM and its
-Jacobian. :class:`fallctl.plant.dynamics.PlantDynamics` evaluates them from a plant.
+Jacobian, and the centroidal angular momentum L with its matrix A_L (L = A_L v), which
+the paper leaves out (it ignores Euler's equation, sec. V) and fallctl measures.
+:class:`fallctl.plant.dynamics.PlantDynamics` evaluates them from a plant.
 """
 
 from __future__ import annotations
@@ -24,7 +26,11 @@ class DynamicsSnapshot:
     [m/s^2]: translational Jacobian and bias acceleration of limb c's contact frame origin;
     ``J_corners[c]`` (3k, nv) and ``Jdot_v_corners[c]`` (3k,): the same for the k corners of
     the limb's contact patch (stacked x, y, z per corner); ``p_corners[c]`` (k, 3) [m] their
-    positions; ``com`` [m], ``com_velocity`` [m/s], ``J_com`` (3, nv), ``Jdot_v_com`` (3,).
+    positions; ``com`` [m], ``com_velocity`` [m/s], ``J_com`` (3, nv), ``Jdot_v_com`` (3,);
+    ``L`` (3,) [kg m^2/s]: the centroidal angular momentum, the robot's angular momentum
+    about its CoM s in the world frame, sum_B (p_Bcm - s) x m_B v_Bcm + I_B w_B;
+    ``A_L`` (3, nv) [kg m^2 | kg m]: the angular rows of the centroidal momentum matrix, so
+    that L = A_L v (a task on L in a QP is linear in v, or in vdot up to Adot_L v).
     """
 
     t: float
@@ -44,6 +50,8 @@ class DynamicsSnapshot:
     J_com: np.ndarray
     Jdot_v_com: np.ndarray
     mass: float
+    L: np.ndarray
+    A_L: np.ndarray
 
     def limb_terms(self, robot: RobotIndex, limb: str):
         """The limb's blocks for eq. 7-9: (H_c, J_c, Jdot_c qdot, c_c).

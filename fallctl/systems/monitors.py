@@ -21,8 +21,9 @@ CONTACT_SLICES = {
     "strike_forces": slice(16, 20),
     "wall_touch": slice(20, 24),
     "corner_touch": slice(24, 40),
+    "contact_wrench": slice(40, 46),
 }
-CONTACT_SUMMARY_SIZE = 40
+CONTACT_SUMMARY_SIZE = 46
 _NONE = (-1, -1, -1)
 
 
@@ -35,8 +36,13 @@ class ContactMonitor(LeafSystem):
     environment), ``contact.strike_forces`` (4: norm of the environment's force on
     non-limb bodies, by group arm, leg, trunk, head [N]), ``contact.wall_touch`` (4: 1 where
     the limb touches the wall), ``contact.corner_touch`` (16: 4 patch corners per limb,
-    1 where the corner's geometry touches; zero for patches made of one geometry) and
-    ``contact.summary`` (40: all of them, laid out as ``CONTACT_SLICES``).
+    1 where the corner's geometry touches; zero for patches made of one geometry),
+    ``contact.contact_wrench`` (6: the environment's contact wrench on the whole robot, every
+    geometry of it: the moment sum_i p_i x f_i about the world origin [N m], then the force
+    sum_i f_i [N], world frame, p_i the contact point where Drake applies f_i; its moment
+    about the CoM s, M_O - s x F, is the rate of the centroidal angular momentum when no
+    other external force acts, Euler's equation the paper leaves out) and
+    ``contact.summary`` (46: all of them, laid out as ``CONTACT_SLICES``).
     """
 
     def __init__(self, plant, scene_graph, robot_spec, environment_geometries: dict):
@@ -95,6 +101,7 @@ class ContactMonitor(LeafSystem):
         limb_f = sums[:12].reshape(4, 3)  # views: the sums are written in place
         touch, wall, corners = sums[12:16], sums[20:24], sums[24:40]
         strike = None
+        points, forces = [], []
         for i in range(results.num_point_pair_contacts()):
             info = results.point_pair_contact_info(i)
             pair = info.point_pair()
@@ -107,6 +114,8 @@ class ContactMonitor(LeafSystem):
                 if env_name is None:
                     continue
                 robot_id, f = pair.id_A, -info.contact_force()
+            points.append(info.contact_point())
+            forces.append(f)
             corner, k, group = self._robot_geometry.get(robot_id, _NONE)
             if corner >= 0:
                 corners[corner] = 1.0
@@ -120,4 +129,10 @@ class ContactMonitor(LeafSystem):
                 strike[group] += f
         if strike is not None:
             sums[16:20] = np.sqrt((strike * strike).sum(axis=1))
+        if forces:
+            # One vectorised cross product per step rather than one np.cross per contact.
+            p, f = np.array(points), np.array(forces)
+            moments = p[:, [1, 2, 0]] * f[:, [2, 0, 1]] - p[:, [2, 0, 1]] * f[:, [1, 2, 0]]
+            sums[40:43] = moments.sum(axis=0)
+            sums[43:46] = f.sum(axis=0)
         value.set_value(sums)
