@@ -166,6 +166,13 @@ def test_angular_metrics_on_synthetic_logs():
     assert at == pytest.approx(1.2) and peak == pytest.approx(np.hypot(4.0, 0.3))
     m = angular_metrics(logs, t_impact=1.0, t_rest=2.5)
     assert m.final_Nms == pytest.approx(0.3, abs=1e-9) and m.final[0] == pytest.approx(0.3)
+    assert m.impact_Nms == pytest.approx(np.hypot(0.3, 4.0 * np.exp(-4.0)))
+    # 50 ms after the impact the Gaussian is still rising: the late peak is its top too;
+    # 0.3 s after, only its tail from t = 1.3 s on.
+    assert m.late_peak_Nms == pytest.approx(m.peak_Nms) and m.late_peak_time_s == m.peak_time_s
+    tail = angular_metrics(logs, t_impact=1.0, t_rest=2.5, window_s=0.3)
+    assert tail.late_peak_time_s == pytest.approx(1.3)
+    assert tail.late_peak_Nms == pytest.approx(np.hypot(0.3, 4.0 * np.exp(-1.0)))
     assert m.trunk_rotation_rad == pytest.approx(0.5, abs=1e-9)
     assert angular_metrics(logs, t_impact=None, t_rest=None).peak_Nms is None
     assert angular_metrics({}, 1.0, None).final_Nms is None

@@ -184,7 +184,7 @@ def test_row_is_flat_and_complete():
     assert row["torque_ratio_J1"] == pytest.approx(1.5)
     assert row["saturated_J1_s"] == pytest.approx(0.05)
     assert row["saturated_joints"] == 2 and row["strike_trunk"] is True
-    assert len(row) == 13 + 2 * 4 + 2 * 4 + 2 * len(JOINTS)
+    assert len(row) == 14 + 2 * 4 + 2 * 4 + 2 * len(JOINTS)
     # synthetic logs without angular_momentum: the angular columns are there, empty
     assert row["peak_angular_momentum_Nms"] is None and row["trunk_rotation_rad"] is None
 

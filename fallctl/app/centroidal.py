@@ -19,7 +19,13 @@ import numpy as np
 class AngularMetrics:
     """Angular-momentum figures of one run; None where undefined (no impact, no log).
 
-    ``peak_Nms`` max_{t >= t_i} |L(t)| [N m s] at ``peak_time_s`` [s] (absolute time);
+    ``peak_Nms`` max_{t >= t_i} |L(t)| [N m s] at ``peak_time_s`` [s] (absolute time):
+    on the paper's fall this is |L(t_i)|, the momentum the fall brings to the wall (the
+    push leaves L_y ~ 11.8 N m s, the first hand contact brakes it within a few ms), the
+    same for every controller; ``impact_Nms`` that |L(t_i)|; ``late_peak_Nms`` max |L| from
+    t_i + ``window_s`` (50 ms, the impulse window of :mod:`fallctl.app.metrics`) on, at
+    ``late_peak_time_s`` [s]: what the controller leaves or creates once the impact is
+    absorbed, the figure that tells controllers apart;
     ``final_Nms`` |L| at the rest instant, or at the end of the log when the robot never
     comes to rest [N m s], and ``final`` that L (3,) [N m s], world frame;
     ``trunk_rotation_rad`` max_{t >= t_i} of the torso's rotation angle from its
@@ -28,6 +34,9 @@ class AngularMetrics:
 
     peak_Nms: float | None = None
     peak_time_s: float | None = None
+    impact_Nms: float | None = None
+    late_peak_Nms: float | None = None
+    late_peak_time_s: float | None = None
     final_Nms: float | None = None
     final: tuple[float, float, float] | None = None
     trunk_rotation_rad: float | None = None
@@ -77,25 +86,35 @@ def trunk_rotation(t: np.ndarray, quaternions: np.ndarray, t_impact: float) -> f
     return float(rotation_angles(q[start:], q[start]).max())
 
 
-def angular_metrics(logs: dict, t_impact: float | None, t_rest: float | None) -> AngularMetrics:
+def angular_metrics(
+    logs: dict, t_impact: float | None, t_rest: float | None, window_s: float = 0.05
+) -> AngularMetrics:
     """The :class:`AngularMetrics` of a run's logs.
 
     ``logs`` holds ``angular_momentum`` (and ``torso_orientation`` for the trunk
     rotation; a log without them, e.g. an older ``log.npz``, gives None); ``t_impact``
-    and ``t_rest`` [s] as :func:`fallctl.app.metrics.compute_metrics` finds them.
+    and ``t_rest`` [s] as :func:`fallctl.app.metrics.compute_metrics` finds them;
+    ``window_s`` [s] the impact transient left out of the late peak.
     """
     if "angular_momentum" not in logs or len(logs["angular_momentum"][0]) == 0:
         return AngularMetrics()
     t, L = logs["angular_momentum"]
     k_final = len(t) - 1 if t_rest is None else _first_at_or_after(t, t_rest)
     final = np.asarray(L[k_final], float)
-    peak = None if t_impact is None else angular_momentum_peak(t, L, t_impact)
-    rotation = None
-    if t_impact is not None and "torso_orientation" in logs:
-        rotation = trunk_rotation(*logs["torso_orientation"], t_impact)
+    peak = late = impact = rotation = None
+    if t_impact is not None:
+        peak = angular_momentum_peak(t, L, t_impact)
+        late = angular_momentum_peak(t, L, t_impact + window_s)
+        k_impact = _first_at_or_after(t, t_impact)
+        impact = None if k_impact is None else float(np.linalg.norm(L[k_impact]))
+        if "torso_orientation" in logs:
+            rotation = trunk_rotation(*logs["torso_orientation"], t_impact)
     return AngularMetrics(
         peak_Nms=None if peak is None else peak[0],
         peak_time_s=None if peak is None else peak[1],
+        impact_Nms=impact,
+        late_peak_Nms=None if late is None else late[0],
+        late_peak_time_s=None if late is None else late[1],
         final_Nms=float(np.linalg.norm(final)),
         final=tuple(float(x) for x in final),
         trunk_rotation_rad=rotation,

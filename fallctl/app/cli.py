@@ -58,6 +58,7 @@ def _cmd_simulate(args) -> int:
         print(
             f"  angular momentum about the CoM: peak {s['peak_angular_momentum_Nms']:.3f} "
             f"N m s after impact (t = {s['peak_angular_momentum_time_s']:.3f} s), "
+            f"{s['peak_angular_momentum_after_50ms_Nms'] or 0.0:.3f} N m s from 50 ms after, "
             f"{s['final_angular_momentum_Nms']:.3f} N m s at rest (or at the end); "
             f"trunk turned {math.degrees(s['trunk_rotation_rad'] or 0.0):.1f} deg"
         )

@@ -189,7 +189,8 @@ class FallMetrics:
     ``time_to_rest_s`` is None when the CoM speed never stays below the rest speed;
     ``rest_time_s`` [s] is the absolute time it comes to rest (not a CSV column);
     ``angular`` the centroidal angular-momentum figures (:mod:`fallctl.app.centroidal`),
-    three CSV columns: peak |L| after impact and |L| at rest [N m s], trunk rotation [rad].
+    four CSV columns: peak |L| after impact, and from 50 ms after it, |L| at rest [N m s],
+    trunk rotation [rad].
     """
 
     impact_time_s: float | None
@@ -238,6 +239,7 @@ class FallMetrics:
             "max_saturated_s": self.max_saturated_s,
             "saturated_joints": sum(v > 0 for v in self.saturated_s.values()),
             "peak_angular_momentum_Nms": self.angular.peak_Nms,
+            "peak_angular_momentum_after_50ms_Nms": self.angular.late_peak_Nms,
             "final_angular_momentum_Nms": self.angular.final_Nms,
             "trunk_rotation_rad": self.angular.trunk_rotation_rad,
         }
@@ -326,7 +328,7 @@ def compute_metrics(
         strikes=struck,
         failure=any(struck[g] for g in FAILURE_GROUPS),
         rest_time_s=rest,
-        angular=angular_metrics(logs, t_impact, rest),
+        angular=angular_metrics(logs, t_impact, rest, window_s),
     )
 
 
