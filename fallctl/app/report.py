@@ -48,6 +48,13 @@ COLUMNS = (
     ("peak foot F [N]", lambda r: max_of(r, [f"peak_force_{c}_N" for c in FEET]), "{:.0f}", True),
     ("peak tau ratio", lambda r: r.get("peak_torque_ratio"), "{:.2f}", True),
     ("max saturated [s]", lambda r: r.get("max_saturated_s"), "{:.3f}", True),
+    (
+        "peak |L| from 50 ms [N m s]",
+        lambda r: r.get("peak_angular_momentum_after_50ms_Nms"),
+        "{:.2f}",
+        True,
+    ),
+    ("trunk rotation [rad]", lambda r: r.get("trunk_rotation_rad"), "{:.3f}", True),
 )
 
 METRIC_DEFINITIONS = (
@@ -63,6 +70,11 @@ METRIC_DEFINITIONS = (
     "**peak tau ratio**: max over joints and time of |tau commanded| / tau_max, before "
     "saturation (the joint in brackets); above 1 the motor could not follow [1].",
     "**max saturated**: longest time one joint spent with |tau commanded| > tau_max [s].",
+    "**peak |L| from 50 ms**: max |L| from 50 ms after the impact on, L the centroidal "
+    "angular momentum (about the CoM, world) [N m s]; the peak from the impact itself is "
+    "the momentum the fall brings (about 10 N m s on the wall fall for every controller).",
+    "**trunk rotation**: max over t >= t_impact of the torso's rotation angle from its "
+    "orientation at impact [rad].",
     "**strikes**: non-limb body groups (arm, leg, trunk, head) that touched the wall or the "
     "ground with more than 1 N; **failure**: a trunk or head strike.",
     "**bold**: the lowest value of the scenario among its runs. Lower is not always "
