@@ -176,6 +176,9 @@ def test_angular_metrics_on_synthetic_logs():
     assert m.trunk_rotation_rad == pytest.approx(0.5, abs=1e-9)
     assert angular_metrics(logs, t_impact=None, t_rest=None).peak_Nms is None
     assert angular_metrics({}, 1.0, None).final_Nms is None
+    # a diverging run logs |L| ~ 1e167 before its NaN: the norms stay finite
+    huge = {"angular_momentum": (t, L * 1e167)}
+    assert angular_metrics(huge, 1.0, None).peak_Nms == pytest.approx(np.hypot(4, 0.3) * 1e167)
 
 
 def test_simulate_writes_angular_momentum(tmp_path):

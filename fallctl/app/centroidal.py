@@ -42,6 +42,17 @@ class AngularMetrics:
     trunk_rotation_rad: float | None = None
 
 
+def _norms(x: np.ndarray) -> np.ndarray:
+    """Row norms of ``x`` (T, 3) without overflow, scaled by each row's largest entry.
+
+    A run that diverges before its NaN logs |L| ~ 1e167 N m s, whose square overflows.
+    """
+    x = np.atleast_2d(np.asarray(x, float))
+    scale = np.abs(x).max(axis=1)
+    safe = np.where(scale > 0, scale, 1.0)
+    return scale * np.linalg.norm(x / safe[:, None], axis=1)
+
+
 def _first_at_or_after(t: np.ndarray, time: float) -> int | None:
     idx = np.flatnonzero(np.asarray(t) >= time - 1e-12)
     return int(idx[0]) if idx.size else None
@@ -57,7 +68,7 @@ def angular_momentum_peak(
     start = _first_at_or_after(t, t_impact)
     if start is None:
         return None
-    norms = np.linalg.norm(np.asarray(L, float)[start:], axis=1)
+    norms = _norms(np.asarray(L, float)[start:])
     k = int(np.argmax(norms))
     return float(norms[k]), float(t[start + k])
 
@@ -106,7 +117,7 @@ def angular_metrics(
         peak = angular_momentum_peak(t, L, t_impact)
         late = angular_momentum_peak(t, L, t_impact + window_s)
         k_impact = _first_at_or_after(t, t_impact)
-        impact = None if k_impact is None else float(np.linalg.norm(L[k_impact]))
+        impact = None if k_impact is None else float(_norms(L[k_impact])[0])
         if "torso_orientation" in logs:
             rotation = trunk_rotation(*logs["torso_orientation"], t_impact)
     return AngularMetrics(
@@ -115,7 +126,7 @@ def angular_metrics(
         impact_Nms=impact,
         late_peak_Nms=None if late is None else late[0],
         late_peak_time_s=None if late is None else late[1],
-        final_Nms=float(np.linalg.norm(final)),
+        final_Nms=float(_norms(final)[0]),
         final=tuple(float(x) for x in final),
         trunk_rotation_rad=rotation,
     )
