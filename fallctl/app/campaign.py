@@ -179,7 +179,8 @@ def run_campaign(
     -------
     dict
         ``runs`` (pairs), ``ran`` (this call), ``skipped`` (already done), ``failed``
-        (error rows), ``wall_s`` [s] of the runs, ``driver_max_rss_mb`` [MB] and the
+        (error rows), ``wall_s`` [s] of the runs, ``driver_max_rss_mb`` and
+        ``worker_max_rss_mb`` [MB] (peak resident memory of the driver and of any worker) and the
         written ``report``.
     """
     from fallctl.app import engine
@@ -234,6 +235,7 @@ def run_campaign(
         "failed": sum(r.get("status") == "error" for r in rows),
         "wall_s": wall,
         "driver_max_rss_mb": max_rss_mb(),
+        "worker_max_rss_mb": max((r.get("worker_max_rss_mb") or 0.0 for r in rows), default=0.0),
         "report": report,
     }
 

@@ -134,7 +134,8 @@ def _cmd_campaign(args) -> int:
     )
     print(
         f"campaign {spec.name}: {done['runs']} runs ({done['skipped']} already done, "
-        f"{done['ran']} run in {done['wall_s']:.1f} s), {done['failed']} errors; "
+        f"{done['ran']} run in {done['wall_s']:.1f} s), {done['failed']} errors; peak RSS "
+        f"driver {done['driver_max_rss_mb']:.0f} MB, workers {done['worker_max_rss_mb']:.0f} MB; "
         f"results in {out / 'results'}/, report in {out / 'report.html'}"
     )
     return 1 if done["failed"] else 0
