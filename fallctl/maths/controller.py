@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from fallctl.maths.lmpc.recombine import com_stopped
+from fallctl.maths.lmpc.recombine import PAPER_REST_SPEED_MPS, com_stopped
 from fallctl.maths.wbqp.qp import Tasks, WbqpConfig, WbqpResult
 
 PRE, IMPACT, TRACK, REST = 0, 1, 2, 3
@@ -68,7 +68,7 @@ class ControllerConfig:
     w_gain: float = 1.0
     fallback_stiffness_s: float = 1.0
     fallback_damping_s: float = 0.2
-    v_stop: float = 0.01
+    v_stop: float = PAPER_REST_SPEED_MPS
     wbqp: WbqpConfig = field(default_factory=WbqpConfig)
 
 

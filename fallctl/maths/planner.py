@@ -20,7 +20,7 @@ from fallctl.errors import FallctlError, ScenarioError
 from fallctl.maths.fdqp.distribution import FdqpConfig, ForceDistribution, ForceDistributionQP
 from fallctl.maths.lmpc.limb import LimbProblem, LimbResult, LmpcConfig
 from fallctl.maths.lmpc.multi import LimbMpcSet
-from fallctl.maths.lmpc.recombine import CoMTrajectory, recombine
+from fallctl.maths.lmpc.recombine import PAPER_REST_SPEED_MPS, CoMTrajectory, recombine
 from fallctl.maths.polytope.force_map import DEFAULT_MAX_CONDITION, LimbForceMap, limb_force_map
 from fallctl.maths.polytope.limb import LimbPolytope, limb_polytope
 from fallctl.maths.snapshot import DynamicsSnapshot
@@ -55,7 +55,7 @@ class PlannerConfig:
     fdqp_form: str = "vertex"
     lmpc: LmpcConfig = field(default_factory=LmpcConfig)
     lmpc_mode: str = "sequential"
-    v_stop: float = 0.01
+    v_stop: float = PAPER_REST_SPEED_MPS
 
     def __post_init__(self):
         if self.fdqp_form not in ("hrep", "vertex"):
