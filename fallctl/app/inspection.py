@@ -114,6 +114,9 @@ def _dump(step: PlanStep, snap, robot, surfaces, mu) -> dict:
             "status": d.status,
             "solver": d.solver,
             "degenerate": d.degenerate_reason,
+            "moments": d.moments,
+            "moment_residual_g_Nm": arr(d.moment_residual_g),
+            "moment_residual_a_Nm": arr(d.moment_residual_a),
             "g_c_mps2": {c: arr(d.g_c[c]) for c in d.limbs},
             "sdot0_c_mps": {c: arr(d.sdot0_c[c]) for c in d.limbs},
             "alpha_g": {c: arr(d.alpha_g[c]) for c in d.limbs},
@@ -138,6 +141,9 @@ def _dump(step: PlanStep, snap, robot, surfaces, mu) -> dict:
             "sdot_mps": arr(tr.sdot),
             "sddot_mps2": arr(tr.sddot),
         }
+        if tr.L is not None:
+            out["trajectory"]["L_Nms"] = arr(tr.L)
+            out["trajectory"]["Ldot_Nm"] = arr(tr.Ldot)
     return out
 
 
@@ -170,6 +176,12 @@ def format_summary(dump: dict) -> str:
             f"  FDQP: k = {d['k_per_s']:.2f} 1/s (LP max {d['k_lp_per_s']:.2f}), "
             f"{d['solver']} {d['status']} {d['degenerate']}"
         )
+        if d.get("moments", "off") != "off":
+            lines.append(
+                f"    moments about the CoM ({d['moments']}): gravity residual "
+                f"{f3(d['moment_residual_g_Nm'])} N m, braking residual "
+                f"{f3(d['moment_residual_a_Nm'])} N m"
+            )
         for c in d["g_c_mps2"]:
             lines.append(
                 f"    {c}: g_c {f3(d['g_c_mps2'][c])} m/s^2, sdot0_c {f3(d['sdot0_c_mps'][c])} m/s"
@@ -187,6 +199,12 @@ def format_summary(dump: dict) -> str:
             f"  recombined CoM: sdot {f3(tr['sdot_mps'][0])} -> "
             f"{f3(tr['sdot_mps'][-1])} m/s over {tr['t_s'][-1] - tr['t_s'][0]:.3f} s"
         )
+        if "L_Nms" in tr:
+            lines.append(
+                f"  plan's angular momentum about the CoM (Euler, not enforced by eq. 37): L "
+                f"{f3(tr['L_Nms'][0])} -> {f3(tr['L_Nms'][-1])} kg m^2/s, peak |L| "
+                f"{np.linalg.norm(tr['L_Nms'], axis=1).max():.3f}"
+            )
     times = ", ".join(f"{k} {v * 1e3:.2f} ms" for k, v in dump["timings_s"].items())
     lines.append(f"  planning step: {times}; success {dump['success']} {dump['reason']}")
     return "\n".join(lines)

@@ -47,6 +47,13 @@ class PlannerConfig:
     speed is not bought with a different answer; see `fallctl.maths.fdqp.hrep`.
     ``lmpc_mode``: "sequential", "threads" or "stacked"; ``v_stop`` [m/s]: the stopping
     criterion (paper: 1 cm/s).
+    ``angular_momentum``: fallctl's extension beyond the paper (which ignores Euler's
+    equation, sec. V), one switch for the whole chain: the FDQP's shares get zero net
+    moment about the CoM (gravity) and brake the measured L at the rate k (braking),
+    eq. 22'-23' of `fallctl.maths.fdqp.moments`, with p_c the limbs' contact points; the
+    recombined plan carries its predicted L (`fallctl.maths.lmpc.recombine`); and the
+    whole-body QP gets a centroidal angular-momentum task beside the CoM task
+    (`Scenario.controller_config` derives it from this switch).
     """
 
     polytope_method: str = "closed_form"
@@ -56,6 +63,7 @@ class PlannerConfig:
     lmpc: LmpcConfig = field(default_factory=LmpcConfig)
     lmpc_mode: str = "sequential"
     v_stop: float = PAPER_REST_SPEED_MPS
+    angular_momentum: bool = False
 
     def __post_init__(self):
         if self.fdqp_form not in ("hrep", "vertex"):
@@ -136,12 +144,17 @@ class ReducedModelPlanner:
             step.reason = "no contacting limb has a polytope" + (f": {errors}" if errors else "")
             return
         t0 = time.perf_counter()
+        moments = {}
+        if self.config.angular_momentum:
+            points = {c: snapshot.p_ee[c] for c in step.polytopes}
+            moments = {"contact_points": points, "com": snapshot.com, "L0": snapshot.L}
+        sdot0 = snapshot.com_velocity
         if self.config.fdqp_form == "vertex":
             polytopes = {c: p.vertices for c, p in step.polytopes.items()}
-            dist = self.fdqp.solve(polytopes, self.mass, snapshot.com_velocity, GRAVITY)
+            dist = self.fdqp.solve(polytopes, self.mass, sdot0, GRAVITY, **moments)
         else:
             polytopes = {c: (p.G_c, p.h_c) for c, p in step.polytopes.items()}
-            dist = self.fdqp.solve_hrep(polytopes, self.mass, snapshot.com_velocity, GRAVITY)
+            dist = self.fdqp.solve_hrep(polytopes, self.mass, sdot0, GRAVITY, **moments)
         if dist.success:
             step.distribution = dist
         else:
@@ -177,6 +190,8 @@ class ReducedModelPlanner:
             step.reason = "LMPC: " + "; ".join(r.reason or f"{r.limb}: {r.status}" for r in failed)
             return
         t0 = time.perf_counter()
+        # The plan's predicted L is always reported (the Euler residual of the paper's
+        # plan too); it costs one cross product per limb and step.
         step.trajectory = recombine(
             snapshot.com,
             snapshot.com_velocity,
@@ -185,6 +200,8 @@ class ReducedModelPlanner:
             self.config.lmpc.T,
             t0=snapshot.t,
             g=GRAVITY,
+            L0=snapshot.L,
+            contact_points=[snapshot.p_ee[r.limb] for r in results],
         )
         step.timings["recombine"] = time.perf_counter() - t0
         step.success = True

@@ -30,7 +30,9 @@ class DynamicsSnapshot:
     ``L`` (3,) [kg m^2/s]: the centroidal angular momentum, the robot's angular momentum
     about its CoM s in the world frame, sum_B (p_Bcm - s) x m_B v_Bcm + I_B w_B;
     ``A_L`` (3, nv) [kg m^2 | kg m]: the angular rows of the centroidal momentum matrix, so
-    that L = A_L v (a task on L in a QP is linear in v, or in vdot up to Adot_L v).
+    that L = A_L v (a task on L in a QP is linear in v, or in vdot up to Adot_L v);
+    ``Adot_L_v`` (3,) [N m]: that bias, dL/dt = A_L vdot + Adot_L v (None in snapshots
+    recorded before it existed).
     """
 
     t: float
@@ -52,6 +54,7 @@ class DynamicsSnapshot:
     mass: float
     L: np.ndarray
     A_L: np.ndarray
+    Adot_L_v: np.ndarray | None = None
 
     def limb_terms(self, robot: RobotIndex, limb: str):
         """The limb's blocks for eq. 7-9: (H_c, J_c, Jdot_c qdot, c_c).

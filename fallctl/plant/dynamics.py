@@ -45,6 +45,21 @@ def centroidal_angular_rows(
     return H_base_w + _skew(np.asarray(p_base) - np.asarray(com)) @ (mass * J_com)
 
 
+def centroidal_angular_bias(Cv_base_w, Jdot_v_com, mass, p_base, com) -> np.ndarray:
+    """Adot_L v (3,) [N m]: the rate of L at vdot = 0, so that dL/dt = A_L vdot + Adot_L v.
+
+    The base's angular rows of the dynamics, H_w vdot + (C v)_w - tau_g,w = sum (p - p_Bo)
+    x F (the moments about Bo of the contact forces), with tau_g,w = (s - p_Bo) x M g;
+    Euler about the CoM, dL/dt = sum (p - s) x F, and sum F = M (J_com vdot + Jdot_com v)
+    - M g give dL/dt = A_L vdot + (C v)_w - (s - p_Bo) x M Jdot_com v (gravity cancels).
+    From terms the snapshot already has: no extra plant query. ``Cv_base_w`` (3,) [N m]
+    the bias term C(q, v) v's base angular rows, ``Jdot_v_com`` (3,) [m/s^2], ``mass`` M
+    [kg], ``p_base`` p_Bo [m], ``com`` s [m].
+    """
+    lever = np.asarray(com) - np.asarray(p_base)
+    return np.asarray(Cv_base_w) - np.cross(lever, mass * np.asarray(Jdot_v_com).reshape(3))
+
+
 def _floating_base(plant, root: str):
     """The robot's root body and the index in v of its angular velocity w_WB.
 
@@ -90,7 +105,8 @@ class PlantDynamics:
         plant.SetPositions(ctx, q)
         plant.SetVelocities(ctx, v)
         H = plant.CalcMassMatrix(ctx)
-        c = plant.CalcBiasTerm(ctx) - plant.CalcGravityGeneralizedForces(ctx)
+        Cv = plant.CalcBiasTerm(ctx)
+        c = Cv - plant.CalcGravityGeneralizedForces(ctx)
         J_ee, Jd_ee, p_ee, v_ee, J_k, Jd_k, p_k = {}, {}, {}, {}, {}, {}, {}
         for limb, frame in self._frames.items():
             pts = np.column_stack([np.zeros(3), self._corners[limb]])
@@ -127,4 +143,5 @@ class PlantDynamics:
             mass=self._mass,
             L=A_L @ v,
             A_L=A_L,
+            Adot_L_v=centroidal_angular_bias(Cv[self._base_w], Jd_com, self._mass, p_base, com),
         )

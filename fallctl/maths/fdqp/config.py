@@ -60,6 +60,11 @@ class FdqpConfig:
         are loose by ~0.5 N at 1e-8 (1e-5 N at 1e-10); but on the robot's polytopes (4 limbs
         x 31-34 vertices, recorded wall-fall states) 1e-10 took 23 ms per solve against
         3.5 ms, and failed more often. A solve that fails is retried at 1e-6.
+    w_moment : float
+        [-] Weight of the moments about the CoM (eq. 22'-23', `fallctl.maths.fdqp.moments`)
+        when they cannot hold as constraints: w_moment (|e_g|^2 + |e_a|^2), the residuals
+        scaled by s_g ell and s_a ell as eq. 28's by s_g and s_a. 100 puts them two orders
+        above the balance terms: Euler's equation before a tie-break.
     min_capacity : int
         Slots allocated per limb at least: vertex slots (vertex form) or facet-row slots
         (H-form); a limb with more than its slots gets ceil(1.25 n_c) (the programs are
@@ -81,10 +86,17 @@ class FdqpConfig:
     eq_tol: float = 1e-6
     alpha_tol: float = 1e-6
     clarabel_tol: float = 1e-8
+    w_moment: float = 100.0
     min_capacity: int = 8
 
     def __post_init__(self):
-        weights = (self.w_gravity_balance, self.w_momentum_balance, self.w_k, self.w_alpha)
+        weights = (
+            self.w_gravity_balance,
+            self.w_momentum_balance,
+            self.w_k,
+            self.w_alpha,
+            self.w_moment,
+        )
         if min(weights) < 0 or self.w_alpha <= 0:
             raise ScenarioError(f"FdqpConfig: weights must be >= 0 and w_alpha > 0: {weights}")
         if not 0 < self.k_zero < self.k_max or self.k_ref <= 0:

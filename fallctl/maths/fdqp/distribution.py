@@ -34,6 +34,7 @@ from fallctl.errors import (
 from fallctl.maths.fdqp.config import FdqpConfig
 from fallctl.maths.fdqp.hrep import HrepProgram
 from fallctl.maths.fdqp.inputs import check_inputs, diagnose_gravity_support
+from fallctl.maths.fdqp.moments import HARD, OFF, SOFT, moment_residuals
 from fallctl.maths.fdqp.result import FdqpInputs, ForceDistribution, verify_distribution
 from fallctl.maths.fdqp.vertex_form import VertexProgram
 from fallctl.model.spec import LIMB_NAMES
@@ -98,7 +99,15 @@ class ForceDistributionQP:
         return dict(zip(limbs, caps, strict=True))
 
     def solve(
-        self, vertices: Mapping[str, np.ndarray], M: float, sdot0, g=GRAVITY_W
+        self,
+        vertices: Mapping[str, np.ndarray],
+        M: float,
+        sdot0,
+        g=GRAVITY_W,
+        *,
+        contact_points: Mapping[str, np.ndarray] | None = None,
+        com=None,
+        L0=None,
     ) -> ForceDistribution:
         """Distribute gravity and impact momentum over vertex weights (eq. 22-30, paper form).
 
@@ -113,6 +122,10 @@ class ForceDistributionQP:
             [m/s] CoM velocity at impact.
         g : (3,) array_like
             [m/s^2] Gravity.
+        contact_points : mapping of str to (3,) arrays, optional
+            [m] Each contacting limb's contact point p_c (world frame). Given, with ``com``
+            s [m] and ``L0`` [kg m^2/s], the moments about the CoM enter (eq. 22'-23',
+            `fallctl.maths.fdqp.moments`): hard if feasible, else weighted.
 
         Returns
         -------
@@ -124,11 +137,19 @@ class ForceDistributionQP:
         ModelError, NonFiniteInputError, EmptyPolytopeError
             On invalid input (unknown limb, bad mass, shapes, NaN).
         """
-        inputs = check_inputs(vertices, M, sdot0, g, form="vertex")
+        inputs = check_inputs(vertices, M, sdot0, g, "vertex", (contact_points, com, L0))
         return self._solve(inputs)
 
     def solve_hrep(
-        self, halfspaces: Mapping[str, tuple], M: float, sdot0, g=GRAVITY_W
+        self,
+        halfspaces: Mapping[str, tuple],
+        M: float,
+        sdot0,
+        g=GRAVITY_W,
+        *,
+        contact_points: Mapping[str, np.ndarray] | None = None,
+        com=None,
+        L0=None,
     ) -> ForceDistribution:
         """Distribute gravity and impact momentum over the limbs' facets (eq. 22-30, H-form).
 
@@ -137,7 +158,7 @@ class ForceDistributionQP:
         halfspaces : mapping of str to (G_c, h_c)
             Per contacting limb, (m_c, 3) unit facet normals [-] and (m_c,) offsets [N] of
             P_c = {f : G_c f <= h_c} (eq. 13), bounded, with the origin inside.
-        M, sdot0, g
+        M, sdot0, g, contact_points, com, L0
             As in :meth:`solve`.
 
         Returns
@@ -151,7 +172,7 @@ class ForceDistributionQP:
         ModelError, NonFiniteInputError, EmptyPolytopeError
             On invalid input.
         """
-        inputs = check_inputs(halfspaces, M, sdot0, g, form="hrep")
+        inputs = check_inputs(halfspaces, M, sdot0, g, "hrep", (contact_points, com, L0))
         return self._solve(inputs)
 
     def _solve(self, inputs: FdqpInputs) -> ForceDistribution:
@@ -164,21 +185,20 @@ class ForceDistributionQP:
         s_g = inputs.M * max(float(np.linalg.norm(inputs.g)), 1e-3)
         s_a = cfg.k_ref * inputs.M * max(speed, cfg.min_speed)
         t0 = time.perf_counter()
+        mode = OFF if inputs.moments is None else HARD
         x_lp, k_lp, res_lp = None, math.nan, None
         if cfg.solver == "two_stage":
-            lp.write(inputs, s_g, s_a, 0.0, cfg.k_max)
-            res_lp = self._clp.Solve(lp.prog)
+            res_lp, mode = self._max_k(lp, inputs, s_g, s_a, mode)
             if not res_lp.is_success():
                 return self._failure(inputs, lp, res_lp, "max-k LP (Clp)", t0)
             x_lp = res_lp.GetSolution(lp.x)
             k_lp = float(x_lp[lp.k_index])
         k_lb = 0.0 if x_lp is None else (1.0 - cfg.k_slack) * k_lp
-        qp.write(inputs, s_g, s_a, k_lb, cfg.k_max, pairs)
-        res = self._clarabel.Solve(qp.prog, None, self._options)
-        if not res.is_success():
-            # Clarabel can run out of iterations (or progress) on degenerate re-plans of the
-            # wall fall (k = 0 steps); a looser tolerance solves most of them.
-            res = self._clarabel.Solve(qp.prog, None, self._options_loose)
+        res = self._balance(qp, inputs, (s_g, s_a, k_lb), pairs, mode == HARD)
+        if not res.is_success() and mode == HARD and x_lp is None:
+            # One-stage solver: no LP told whether eq. 22'-23' are feasible; weigh them.
+            mode = SOFT
+            res = self._balance(qp, inputs, (s_g, s_a, k_lb), pairs, False)
         status, program, x = res.get_solution_result().name, qp, None
         if res.is_success():
             x = res.GetSolution(qp.x)
@@ -191,7 +211,34 @@ class ForceDistributionQP:
             return self._failure(inputs, qp, res, "FDQP (Clarabel)", t0)
         solve_time = time.perf_counter() - t0
         parts = program.unpack(x, inputs, s_g, s_a)
-        return _assemble(inputs, cfg, parts, float(x[program.k_index]), k_lp, status, solve_time)
+        k = float(x[program.k_index])
+        return _assemble(inputs, cfg, parts, (k, k_lp, mode), status, solve_time)
+
+    def _max_k(self, lp, inputs, s_g, s_a, mode):
+        """Stage one: the max-k LP, with eq. 22'-23' hard, or weighed when that is infeasible.
+
+        Returns (the LP's result, the moment mode: OFF, HARD or SOFT).
+        """
+        lp.write(inputs, s_g, s_a, 0.0, self.config.k_max, hard=True)
+        res = self._clp.Solve(lp.prog)
+        if not res.is_success() and mode == HARD:
+            # No share with zero moment about the CoM fits the polytopes (e.g. a CoM
+            # outside the feet's support): the moments become a cost.
+            mode = SOFT
+            lp.write(inputs, s_g, s_a, 0.0, self.config.k_max, hard=False)
+            res = self._clp.Solve(lp.prog)
+        return res, mode
+
+    def _balance(self, qp, inputs, scales, pairs, hard):
+        """Stage two (eq. 28): the balance QP at k >= k_lb, retried at a looser tolerance."""
+        s_g, s_a, k_lb = scales
+        qp.write(inputs, s_g, s_a, k_lb, self.config.k_max, pairs, hard=hard)
+        res = self._clarabel.Solve(qp.prog, None, self._options)
+        if not res.is_success():
+            # Clarabel can run out of iterations (or progress) on degenerate re-plans of the
+            # wall fall (k = 0 steps); a looser tolerance solves most of them.
+            res = self._clarabel.Solve(qp.prog, None, self._options_loose)
+        return res
 
     def _programs(self, inputs: FdqpInputs):
         """(lp, qp, pairs) of the input's form, (re)built when the limbs or sizes change."""
@@ -199,7 +246,8 @@ class ForceDistributionQP:
         sizes = (
             [len(v) for v in inputs.vertices] if form == "vertex" else [len(h) for h in inputs.h_c]
         )
-        limbs, caps, lp, qp, pairs = self._forms.get(form, ((), (), None, None, None))
+        key = (form, inputs.moments is not None)
+        limbs, caps, lp, qp, pairs = self._forms.get(key, ((), (), None, None, None))
         if limbs != inputs.limbs or any(n > c for n, c in zip(sizes, caps, strict=True)):
             # Every padded slot costs solver time (~linear: 64 slots/limb is 2x slower than
             # 24), so a limb gets 25 % headroom over its size, not a power of two.
@@ -220,13 +268,18 @@ class ForceDistributionQP:
                 cfg.w_momentum_balance,
                 cfg.w_k / cfg.k_ref,
             )
+            moments, w_m = key[1], cfg.w_moment
             if form == "vertex":
-                lp, qp = VertexProgram(caps, None), VertexProgram(caps, weights)
+                lp = VertexProgram(caps, None, moments)
+                qp = VertexProgram(caps, weights, moments, w_m)
             else:
-                lp, qp = HrepProgram(caps), HrepProgram(caps, weights, pairs)
-            self._forms[form] = (inputs.limbs, caps, lp, qp, pairs)
+                lp, qp = (
+                    HrepProgram(caps, None, (None, None), moments),
+                    HrepProgram(caps, weights, pairs, moments, w_m),
+                )
+            self._forms[key] = (inputs.limbs, caps, lp, qp, pairs)
             self.n_builds += 1
-        self._last = form
+        self._last = key
         return lp, qp, pairs
 
     def _failure(self, inputs, program, res, what, t0) -> ForceDistribution:
@@ -253,11 +306,15 @@ class ForceDistributionQP:
         )
 
 
-def _assemble(inputs, cfg, parts, k, k_lp, status, solve_time) -> ForceDistribution:
-    """Eq. 29-30 from the forces, the degenerate cases, and the verification of eq. 22-27."""
+def _assemble(inputs, cfg, parts, gains, status, solve_time) -> ForceDistribution:
+    """Eq. 29-30 from the forces, the degenerate cases, and the verification of eq. 22-27.
+
+    ``gains`` = (k, k_lp, the moment mode).
+    """
+    k, k_lp, mode = gains
     limbs, M, sdot0 = inputs.limbs, inputs.M, inputs.sdot0
     reasons = ["low_speed"] if float(np.linalg.norm(sdot0)) < cfg.min_speed else []
-    dist = ForceDistribution(limbs=limbs, success=True, status=status, k=k, **parts)
+    dist = ForceDistribution(limbs=limbs, success=True, status=status, k=k, moments=mode, **parts)
     reason = verify_distribution(dist, inputs, cfg)
     if k < cfg.k_zero:
         # Eq. 30 divides by k: no limb brakes, so the velocity is split evenly and the
@@ -272,6 +329,9 @@ def _assemble(inputs, cfg, parts, k, k_lp, status, solve_time) -> ForceDistribut
         sdot0_c = {c: -f_a[c] / (k * M) for c in limbs}
     else:
         sdot0_c = {c: sdot0 / len(limbs) for c in limbs}
+    res_g = res_a = np.full(3, np.nan)
+    if inputs.moments is not None:
+        res_g, res_a = moment_residuals(inputs.moments, limbs, f_g, f_a, k)
     return ForceDistribution(
         limbs=limbs,
         success=not reason,
@@ -293,6 +353,9 @@ def _assemble(inputs, cfg, parts, k, k_lp, status, solve_time) -> ForceDistribut
         k_capped=k >= cfg.k_max * (1.0 - 1e-6),
         solver=cfg.solver,
         solve_time=solve_time,
+        moments=mode,
+        moment_residual_g=_frozen(res_g),
+        moment_residual_a=_frozen(res_a),
     )
 
 
@@ -321,7 +384,7 @@ def max_absorbable_k(
     SolverError
         The LP failed otherwise.
     """
-    inputs = check_inputs(vertices, M, sdot0, g, form="vertex")
+    inputs = check_inputs(vertices, M, sdot0, g, "vertex")
     lp = VertexProgram(tuple(len(v) for v in inputs.vertices), None)
     s_a = (
         FdqpConfig.k_ref * inputs.M * max(float(np.linalg.norm(inputs.sdot0)), FdqpConfig.min_speed)

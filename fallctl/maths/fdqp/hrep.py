@@ -41,6 +41,18 @@ rest after impact 0.969 s against 0.857 s with the vertex form (impact, peak for
 torque ratio unchanged). The vertex form itself moves to 0.890 s with w_alpha = 1e-4
 instead of 1e-3, and a vertex-moment regulariser in the H-form gave 0.684 s: the time to
 rest is sensitive to this tie-break, which the paper does not define.
+
+With ``moments`` (fallctl's extension, :mod:`fallctl.maths.fdqp.moments`) six rows
+follow eq. 22-23 in the equality block, over six slacks e appended to x:
+
+.. math::
+
+    \sum_c [r_c]_\times x_{g,c} / \ell - e_g = 0 \quad (22'), \qquad
+    \sum_c [r_c]_\times x_{a,c} / \ell + k L^0 / (s_a \ell) - e_a = 0 \quad (23'),
+
+e boxed to 0 (hard) or free with the cost w_moment |e|^2 (soft). They fix the gravity
+split that eq. 28 leaves free (a moment about the CoM is what the hands' and feet's
+shares differ by), which is where the two forms' tie-breaks differed.
 """
 
 from __future__ import annotations
@@ -52,7 +64,7 @@ __all__ = ["HrepProgram"]
 
 
 class HrepProgram:
-    """Eq. 22-27 in H-form over x = [x_g (3L), x_a (3L), lambda (L), mu (L), k].
+    """Eq. 22-27 in H-form over x = [x_g (3L), x_a (3L), lambda (L), mu (L), k (, e (6))].
 
     Parameters
     ----------
@@ -63,22 +75,35 @@ class HrepProgram:
         max-k LP (cost -k).
     pairs : tuple
         (a, b) limb indices of the gravity and momentum balance terms, None when skipped.
+    moments : bool
+        With the rows of eq. 22'-23' and their slacks e (module docstring).
+    w_moment : float
+        [-] Weight of |e|^2 (used in soft mode only: hard mode boxes e to 0).
     """
 
-    def __init__(self, caps: tuple[int, ...], weights=None, pairs=(None, None)):
+    def __init__(
+        self, caps: tuple[int, ...], weights=None, pairs=(None, None), moments=False, w_moment=0.0
+    ):
         self.caps = caps
         n_limbs = self.n_limbs = len(caps)
         self.row_offsets = np.concatenate([[0], np.cumsum(caps)[:-1]]).astype(int)
         self.k_index = 8 * n_limbs
-        nx = self.k_index + 1
+        self.moments = moments
+        nx = self.k_index + 1 + (6 if moments else 0)
         self.prog = MathematicalProgram()
         self.x = self.prog.NewContinuousVariables(nx, "x")
-        self.A_eq = np.zeros((6, nx), order="F")
+        n_eq = 12 if moments else 6
+        self.A_eq = np.zeros((n_eq, nx), order="F")
         for j in range(n_limbs):
             self.A_eq[:3, 3 * j : 3 * j + 3] = self.A_eq[
-                3:, 3 * (n_limbs + j) : 3 * (n_limbs + j) + 3
+                3:6, 3 * (n_limbs + j) : 3 * (n_limbs + j) + 3
             ] = np.eye(3)
-        self.eq = self.prog.AddLinearEqualityConstraint(self.A_eq, np.zeros(6), self.x)
+        if moments:
+            self.A_eq[6:, self.k_index + 1 :] = -np.eye(6)
+            self.slack = self.prog.AddBoundingBoxConstraint(
+                np.zeros(6), np.zeros(6), self.x[self.k_index + 1 :]
+            )
+        self.eq = self.prog.AddLinearEqualityConstraint(self.A_eq, np.zeros(n_eq), self.x)
         rows = 2 * int(sum(caps))
         self.A_in = np.zeros((rows, nx), order="F")
         self.facets = self.prog.AddLinearConstraint(
@@ -89,20 +114,37 @@ class HrepProgram:
             A24, np.full(n_limbs, -np.inf), np.ones(n_limbs), self.x[6 * n_limbs : 8 * n_limbs]
         )
         self.box = self.prog.AddBoundingBoxConstraint(
-            np.zeros(2 * n_limbs + 1), np.full(2 * n_limbs + 1, np.inf), self.x[6 * n_limbs :]
+            np.zeros(2 * n_limbs + 1),
+            np.full(2 * n_limbs + 1, np.inf),
+            self.x[6 * n_limbs : self.k_index + 1],
         )
         if weights is None:
-            self.prog.AddLinearCost(-np.eye(nx)[-1], 0.0, self.x)
+            self.prog.AddLinearCost(-np.eye(nx)[self.k_index], 0.0, self.x)
         else:
-            self.Q, self.q = _balance_cost(n_limbs, weights, pairs)
+            self.Q, self.q = _balance_cost(n_limbs, weights, pairs, nx)
+            if moments:
+                idx = np.arange(self.k_index + 1, nx)
+                self.Q[idx, idx] += 2 * w_moment
             self.prog.AddQuadraticCost(self.Q, self.q, self.x, is_convex=True)
 
-    def write(self, inputs, s_g, s_a, k_lb, k_ub, pairs=None) -> None:
-        """Write eq. 22-23's right side and k column, the facets of each P_c, k's bounds."""
+    def write(self, inputs, s_g, s_a, k_lb, k_ub, pairs=None, hard=True) -> None:
+        """Write eq. 22-23's right side and k column, the facets of each P_c, k's bounds.
+
+        With moments: eq. 22'-23''s rows from ``inputs.moments``, the slacks boxed to 0
+        when ``hard``, free otherwise.
+        """
         n_limbs, M = self.n_limbs, inputs.M
-        self.A_eq[3:, self.k_index] = M * inputs.sdot0 / s_a
-        b = np.zeros(6)
+        self.A_eq[3:6, self.k_index] = M * inputs.sdot0 / s_a
+        b = np.zeros(len(self.A_eq))
         b[:3] = -M * inputs.g / s_g
+        if self.moments:
+            mom = inputs.moments
+            for j, block in enumerate(mom.cross_blocks()):
+                self.A_eq[6:9, 3 * j : 3 * j + 3] = block
+                self.A_eq[9:12, 3 * (n_limbs + j) : 3 * (n_limbs + j) + 3] = block
+            self.A_eq[9:12, self.k_index] = mom.L0 / (s_a * mom.ell)
+            bound = 0.0 if hard else np.inf
+            self.slack.evaluator().set_bounds(np.full(6, -bound), np.full(6, bound))
         self.eq.evaluator().UpdateCoefficients(self.A_eq, b)
         A = self.A_in
         A[:] = 0.0
@@ -131,10 +173,9 @@ class HrepProgram:
         return out
 
 
-def _balance_cost(n_limbs: int, weights, pairs):
+def _balance_cost(n_limbs: int, weights, pairs, nx: int):
     """Hessian and linear term of eq. 28 (scaled) plus w_alpha (lambda^2 + mu^2)."""
     w_alpha, w_g, w_a, w_k = weights
-    nx = 8 * n_limbs + 1
     Q = np.zeros((nx, nx))
     for w, pair, shift in ((w_g, pairs[0], 0), (w_a, pairs[1], 3 * n_limbs)):
         if pair is None:
@@ -148,5 +189,5 @@ def _balance_cost(n_limbs: int, weights, pairs):
     idx = np.arange(6 * n_limbs, 8 * n_limbs)
     Q[idx, idx] += 2 * w_alpha
     q = np.zeros(nx)
-    q[-1] = -w_k
+    q[8 * n_limbs] = -w_k
     return Q, q

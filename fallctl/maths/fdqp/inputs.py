@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 from pydrake.solvers import ClarabelSolver, MathematicalProgram
 
@@ -11,14 +13,19 @@ from fallctl.errors import (
     ModelError,
     NonFiniteInputError,
 )
+from fallctl.maths.fdqp.moments import moment_inputs
 from fallctl.maths.fdqp.result import FdqpInputs
 from fallctl.model.spec import LIMB_NAMES as LIMBS
 
 __all__ = ["check_inputs", "diagnose_gravity_support"]
 
 
-def check_inputs(per_limb, M, sdot0, g, form: str) -> FdqpInputs:
-    """Validate and order the inputs (vertices or (G_c, h_c) per limb)."""
+def check_inputs(per_limb, M, sdot0, g, form: str, moments=(None, None, None)) -> FdqpInputs:
+    """Validate and order the inputs (vertices or (G_c, h_c) per limb).
+
+    ``moments`` = (contact points p_c [m] per limb, CoM s [m], L^0 [kg m^2/s]); with
+    contact points, the inputs carry eq. 22'-23''s data (`fallctl.maths.fdqp.moments`).
+    """
     unknown = set(per_limb) - set(LIMBS)
     if unknown:
         raise ModelError(f"FDQP: unknown limb(s) {sorted(unknown)}; expected among {LIMBS}")
@@ -41,6 +48,9 @@ def check_inputs(per_limb, M, sdot0, g, form: str) -> FdqpInputs:
                 raise ModelError(f"FDQP: limb '{c}' h_c must be finite ({len(G_c[-1])},) [N]")
             h_c.append(h)
         inputs = FdqpInputs(limbs, float(M), sdot0, g, G_c=G_c, h_c=h_c)
+    points, com, L0 = moments
+    if points is not None:
+        inputs = dataclasses.replace(inputs, moments=moment_inputs(limbs, points, com, L0))
     return inputs
 
 

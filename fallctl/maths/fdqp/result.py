@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from fallctl.errors import GravitySupportInfeasibleError, SolverError
+from fallctl.maths.fdqp.moments import HARD, OFF, MomentInputs, moment_residuals
 
 __all__ = ["FdqpInputs", "ForceDistribution", "verify_distribution"]
 
@@ -34,6 +35,11 @@ class FdqpInputs:
         [N] Polytope vertices (vertex form).
     G_c, h_c : list of (m_c, 3) and (m_c,) arrays or None
         [-], [N] Polytope facets G_c f <= h_c (H-form, eq. 13).
+    form : {"hrep", "vertex"}
+        Which form the data are for.
+    moments : MomentInputs or None
+        Lever arms and L^0 of eq. 22'-23' (`fallctl.maths.fdqp.moments`); None: Newton's
+        equation only, as the paper.
     """
 
     limbs: tuple[str, ...]
@@ -44,6 +50,7 @@ class FdqpInputs:
     G_c: list | None = None
     h_c: list | None = None
     form: str = "hrep"
+    moments: MomentInputs | None = None
 
 
 @dataclass(frozen=True)
@@ -93,6 +100,13 @@ class ForceDistribution:
         [s] Wall time of the coefficient updates and solves.
     diagnosis : GravitySupportInfeasibleError or None
         When eq. 22 is infeasible: the least-squares closest gravity support.
+    moments : {"off", "hard", "soft"}
+        How eq. 22'-23' (the moments about the CoM, `fallctl.maths.fdqp.moments`) were
+        imposed: not at all (the paper), as constraints, or as the weighted cost
+        w_moment |e|^2 because the constraints were infeasible.
+    moment_residual_g, moment_residual_a : (3,) arrays
+        [N m] sum_c r_c x f_g,c and sum_c r_c x f_a,c + k L^0 from the returned forces (0
+        in hard mode to the tolerances; nan with moments off).
     """
 
     limbs: tuple[str, ...]
@@ -118,6 +132,9 @@ class ForceDistribution:
     diagnosis: GravitySupportInfeasibleError | None = None
     program: object = None
     result: object = None
+    moments: str = OFF
+    moment_residual_g: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    moment_residual_a: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
 
     def raise_for_failure(self) -> ForceDistribution:
         """Return self on success, else raise the typed error.
@@ -143,7 +160,7 @@ def verify_distribution(dist: ForceDistribution, inputs: FdqpInputs, cfg) -> str
     max(M |g|, k M |sdot0|)); eq. 24-27 on lambda_c, mu_c and k (``cfg.alpha_tol``); the
     membership f_g,c in lambda_c P_c, f_a,c in mu_c P_c on the facets (H-form:
     G_c f <= lambda h_c + tol) or on the weights (vertex form: f = sum_i alpha_i v_c,i with
-    alpha >= 0).
+    alpha >= 0); in hard moment mode, eq. 22'-23' at the eq. 22/23 tolerance times ell [m].
     """
     M, g, sdot0, k = inputs.M, inputs.g, inputs.sdot0, dist.k
     r22 = sum(dist.f_g.values(), np.zeros(3)) + M * g
@@ -161,9 +178,22 @@ def verify_distribution(dist: ForceDistribution, inputs: FdqpInputs, cfg) -> str
         if min(lam, mu) < -cfg.alpha_tol:
             errors.append(f"limb '{c}': eq. 25-26 lambda or mu = {min(lam, mu):.3g} < 0")
         errors += _membership_errors(dist, inputs, j, c, cfg)
+    if dist.moments == HARD:
+        errors += _moment_errors(dist, inputs, tol)
     if not -cfg.alpha_tol <= k <= cfg.k_max * (1 + cfg.alpha_tol):
         errors.append(f"eq. 27 k = {k:.6g} 1/s outside [0, k_max = {cfg.k_max:.6g}]")
     return "; ".join(errors)
+
+
+def _moment_errors(dist, inputs, tol) -> list[str]:
+    """Eq. 22'-23' on the forces (hard mode), at tol [N] times the lever scale ell [m]."""
+    res_g, res_a = moment_residuals(inputs.moments, inputs.limbs, dist.f_g, dist.f_a, dist.k)
+    tol_m = tol * inputs.moments.ell
+    return [
+        f"eq. {eq} (moments about the CoM) residual {_fmt(r)} N m exceeds {tol_m:.3g} N m"
+        for eq, r in (("22'", res_g), ("23'", res_a))
+        if np.max(np.abs(r)) > tol_m
+    ]
 
 
 def _membership_errors(dist, inputs, j, c, cfg) -> list[str]:

@@ -5,6 +5,12 @@ for the QP; each limb owns a block of vertex slots, unused slots are zero vertic
 origin, already implied by eq. 24's <=) with their alphas bounded to 0. Kept for
 ``inspect``, the plots and the tests that check the H-form
 (:mod:`fallctl.maths.fdqp.hrep`) against it; the planning loop solves the H-form.
+
+With ``moments`` (fallctl's extension, :mod:`fallctl.maths.fdqp.moments`), six rows and six
+slacks e follow: sum_c [r_c]x V_c^T alpha^g_c / (s_g ell) - e_g = 0 (22') and
+sum_c [r_c]x V_c^T alpha^a_c / (s_a ell) + k L^0 / (s_a ell) - e_a = 0 (23'), linear in
+the weights through the vertices; e is boxed to 0 (hard) or free with the cost
+w_moment |e|^2 (soft), as in the H-form.
 """
 
 from __future__ import annotations
@@ -25,11 +31,17 @@ class VertexProgram:
     (a dense D'D block would fill Clarabel's KKT matrix); without (the LP), the cost is -k.
     """
 
-    def __init__(self, caps: tuple[int, ...], weights: tuple[float, ...] | None):
+    def __init__(
+        self, caps: tuple[int, ...], weights: tuple[float, ...] | None, moments=False, w_moment=0.0
+    ):
         self.caps = caps
         self.offsets = np.concatenate([[0], np.cumsum(caps)[:-1]]).astype(int)
         n = self.n = int(sum(caps))
         self.rows, nx = (6, 2 * n + 1) if weights is None else (12, 2 * n + 7)
+        self.moments = moments
+        self.e_index = nx
+        if moments:
+            self.rows, nx = self.rows + 6, nx + 6
         rows = self.rows
         self.prog = MathematicalProgram()
         self.x = self.prog.NewContinuousVariables(nx, "x")
@@ -44,11 +56,16 @@ class VertexProgram:
         self.box = self.prog.AddBoundingBoxConstraint(
             np.zeros(2 * n + 1), np.full(2 * n + 1, np.inf), self.x[: 2 * n + 1]
         )
+        if moments:
+            self.slack = self.prog.AddBoundingBoxConstraint(
+                np.zeros(6), np.zeros(6), self.x[self.e_index :]
+            )
         if weights is None:  # max k
-            self.prog.AddLinearCost(-np.eye(nx)[-1], 0.0, self.x)
+            self.prog.AddLinearCost(-np.eye(nx)[2 * n], 0.0, self.x)
         else:
             w_alpha, w_g, w_a, w_k = weights
             q = np.concatenate([np.full(2 * n, w_alpha), [0.0], np.full(3, w_g), np.full(3, w_a)])
+            q = np.concatenate([q, np.full(nx - len(q), w_moment)])
             b = np.zeros(nx)
             b[2 * n] = -w_k
             self.prog.AddQuadraticCost(np.diag(2.0 * q), b, self.x, is_convex=True)
@@ -60,23 +77,41 @@ class VertexProgram:
             V[:, o : o + len(v)] = v.T
         return V
 
-    def update(self, V, counts, M, sdot0, g, s_g, s_a, k_lb, k_ub, pairs=(None, None)):
+    def update(
+        self,
+        V,
+        counts,
+        M,
+        sdot0,
+        g,
+        s_g,
+        s_a,
+        k_lb,
+        k_ub,
+        pairs=(None, None),
+        moments=None,
+        hard=True,
+    ):
         """Write eq. 22-23 (and balance) coefficients and the bounds of eq. 25-27.
 
         ``pairs`` are the (a, b) limb indices of the gravity and momentum balance terms of
-        eq. 28, None for a skipped term. Unused vertex slots are bounded to 0.
+        eq. 28, None for a skipped term. Unused vertex slots are bounded to 0. ``moments``
+        (:class:`~fallctl.maths.fdqp.moments.MomentInputs`): eq. 22'-23''s rows, the slacks
+        boxed to 0 when ``hard``.
         """
         n, rows, nx = self.n, self.rows, len(self.x)
         A = np.zeros((rows, nx), order="F")
         A[:3, :n] = V / s_g
         A[3:6, n : 2 * n] = V / s_a
         A[3:6, 2 * n] = M * sdot0 / s_a
-        if rows > 6:
-            A[6:, 2 * n + 1 :] = -np.eye(6)
+        if self.e_index > 2 * n + 1:
+            A[6:12, 2 * n + 1 : 2 * n + 7] = -np.eye(6)
             for r, pair, shift, s in ((6, pairs[0], 0, s_g), (9, pairs[1], n, s_a)):
                 for sign, j in zip((1.0, -1.0), pair, strict=True) if pair else ():
                     o, cap = self.offsets[j], self.caps[j]
                     A[r : r + 3, shift + o : shift + o + cap] = sign * V[:, o : o + cap] / s
+        if moments is not None:
+            self._moment_rows(A, V, moments, s_g, s_a, hard)
         b = np.zeros(rows)
         b[:3] = -M * g / s_g
         self.eq.evaluator().UpdateCoefficients(A, b)
@@ -87,6 +122,18 @@ class VertexProgram:
         lb = np.zeros(2 * n + 1)
         lb[-1] = k_lb
         self.box.evaluator().set_bounds(lb, ub)
+
+    def _moment_rows(self, A, V, moments, s_g, s_a, hard) -> None:
+        """Eq. 22'-23' into the last six rows of A (in place), and the slacks' box."""
+        n, r = self.n, self.rows - 6
+        for o, cap, block in zip(self.offsets, self.caps, moments.cross_blocks(), strict=True):
+            arm_V = block @ V[:, o : o + cap]
+            A[r : r + 3, o : o + cap] = arm_V / s_g
+            A[r + 3 : r + 6, n + o : n + o + cap] = arm_V / s_a
+        A[r + 3 : r + 6, 2 * n] = moments.L0 / (s_a * moments.ell)
+        A[r:, self.e_index :] = -np.eye(6)
+        bound = 0.0 if hard else np.inf
+        self.slack.evaluator().set_bounds(np.full(6, -bound), np.full(6, bound))
 
     def unpack(self, x, inputs, s_g: float, s_a: float) -> dict:
         """Forces [N], capacity fractions and weights of each limb from a solution x."""
@@ -99,7 +146,7 @@ class VertexProgram:
             out["lambda_c"][c], out["mu_c"][c] = float(a_g.sum()), float(a_a.sum())
         return out
 
-    def write(self, inputs, s_g, s_a, k_lb, k_ub, pairs=(None, None)) -> None:
+    def write(self, inputs, s_g, s_a, k_lb, k_ub, pairs=(None, None), hard=True) -> None:
         """:meth:`update` from validated inputs."""
         verts = inputs.vertices
         self.update(
@@ -113,6 +160,8 @@ class VertexProgram:
             k_lb,
             k_ub,
             pairs,
+            inputs.moments if self.moments else None,
+            hard,
         )
 
     @property

@@ -20,6 +20,7 @@ __all__ = [
     "PAPER_REST_SPEED_MPS",
     "CoMTrajectory",
     "com_stopped",
+    "predicted_angular_momentum",
     "recombine",
     "recombine_positions",
 ]
@@ -45,6 +46,11 @@ class CoMTrajectory:
         (N+1, 3) velocities [m/s].
     sddot : numpy.ndarray
         (N, 3) accelerations on [t_k, t_{k+1}) [m/s^2].
+    L : numpy.ndarray or None
+        (N+1, 3) predicted angular momentum about the planned CoM [kg m^2/s], world frame
+        (:func:`predicted_angular_momentum`); None when no L^0 was given.
+    Ldot : numpy.ndarray or None
+        (N, 3) the plan's moment about the CoM on each step, dL/dt [N m].
     """
 
     t0: float
@@ -52,6 +58,8 @@ class CoMTrajectory:
     s: np.ndarray
     sdot: np.ndarray
     sddot: np.ndarray
+    L: np.ndarray | None = None
+    Ldot: np.ndarray | None = None
 
     @property
     def times(self) -> np.ndarray:
@@ -108,6 +116,9 @@ def recombine(
     T: float,
     t0: float = 0.0,
     g=GRAVITY_W,
+    *,
+    L0=None,
+    contact_points: Sequence[np.ndarray] | None = None,
 ) -> CoMTrajectory:
     r"""Sum the limb forces into the CoM acceleration and integrate it (eq. 37).
 
@@ -136,6 +147,10 @@ def recombine(
         Time of the measured state [s].
     g : array_like
         (3,) gravity [m/s^2].
+    L0 : array_like, optional
+        (3,) measured angular momentum about the CoM [kg m^2/s]; with ``contact_points``
+        (one (3,) p_c [m] per force plan, in the same order) the trajectory carries the
+        predicted L and its rate (:func:`predicted_angular_momentum`).
 
     Returns
     -------
@@ -153,7 +168,47 @@ def recombine(
     sdot = np.vstack([sdot0, sdot0 + T * np.cumsum(a, axis=0)])
     ds = T * sdot[:-1] + 0.5 * T**2 * a
     s = np.vstack([s0, s0 + np.cumsum(ds, axis=0)])
-    return CoMTrajectory(float(t0), float(T), s, sdot, a)
+    L, Ldot = None, None
+    if L0 is not None and contact_points is not None:
+        L, Ldot = predicted_angular_momentum(L0, contact_points, forces, s, sdot, a, T)
+    return CoMTrajectory(float(t0), float(T), s, sdot, a, L, Ldot)
+
+
+def predicted_angular_momentum(L0, contact_points, forces, s, sdot, sddot, T):
+    r"""The plan's angular momentum about its CoM: L^{k+1} = L^k + T sum_c (p_c - sbar^k) x u_c^k.
+
+    Euler's equation about the CoM, dL/dt = sum_c (p_c - s(t)) x u_c(t) (gravity has no
+    moment there), integrated exactly on each step: u_c is constant and s quadratic, so
+    the moment's mean is at :math:`\bar s^k = s^k + \tfrac T2 \dot s^k + \tfrac{T^2}6 \ddot s^k`
+    (the step's mean position). The contact points p_c [m] are held (sticking contacts).
+
+    Parameters
+    ----------
+    L0 : array_like
+        (3,) [kg m^2/s] measured L.
+    contact_points : sequence of (3,) arrays
+        [m] p_c per limb, in the order of ``forces``.
+    forces : sequence of (N, 3) arrays
+        [N] Limb force plans u_c.
+    s, sdot, sddot : arrays
+        (N+1, 3) [m], (N+1, 3) [m/s], (N, 3) [m/s^2]: the recombined CoM.
+    T : float
+        [s] Step.
+
+    Returns
+    -------
+    (L (N+1, 3) [kg m^2/s], Ldot (N, 3) [N m])
+    """
+    if len(contact_points) != len(forces):
+        raise PreviewShapeError(
+            f"recombine: {len(contact_points)} contact points for {len(forces)} force plans"
+        )
+    s_mean = s[:-1] + 0.5 * T * sdot[:-1] + (T**2 / 6.0) * sddot
+    Ldot = np.zeros_like(s_mean)
+    for p, U in zip(contact_points, forces, strict=True):
+        Ldot += np.cross(np.asarray(p, float)[None, :] - s_mean, np.asarray(U, float))
+    L = np.vstack([L0, np.asarray(L0, float) + T * np.cumsum(Ldot, axis=0)])
+    return L, Ldot
 
 
 def recombine_positions(s0, virtual_positions: Sequence[np.ndarray]) -> np.ndarray:
