@@ -6,7 +6,9 @@ each batch of finished rows to the Parquet dataset ``DIR/results/``
 (:mod:`fallctl.app.results`) as it arrives. Under ``DIR``::
 
     campaign.json          the spec and every sample's values (what --resume checks)
-    results/part-*.parquet one row per (sample, controller): sample, controller, the
+    results/part-*.parquet one row per (sample, controller): sample, controller (with
+                           variants, <controller>@<variant>: fallctl.app.variants),
+                           variant, the
                            sampled values (one column per dotted key), status, error,
                            success, every metric of compare's table, wall time
     cases/<sample>.yaml    the worst cases' scenarios: fallctl simulate --scenario ...
@@ -32,6 +34,7 @@ from fallctl.app.results import append_rows, finished_pairs, read_rows
 from fallctl.app.runs import exception_message, fall_row
 from fallctl.app.sampling import draw_samples, sample_id
 from fallctl.app.scenario_keys import apply_values
+from fallctl.app.variants import apply_variant, split_label
 from fallctl.config import Scenario
 from fallctl.errors import CampaignError, FallctlError
 
@@ -63,7 +66,9 @@ def is_success(row: dict, max_torque_ratio: float = 1.0) -> bool:
 
 
 def _pair_row(sample: str, controller: str, values: dict) -> dict:
-    return {"sample": sample, "controller": controller, "run": f"{sample}__{controller}", **values}
+    variant = split_label(controller)[1]
+    run = f"{sample}__{controller}"
+    return {"sample": sample, "controller": controller, "variant": variant, "run": run, **values}
 
 
 def error_row(run: CampaignRun, message: str) -> dict:
@@ -80,7 +85,8 @@ def run_task(run: CampaignRun) -> dict:
     wall0 = time.perf_counter()
     try:
         row = _pair_row(run.sample, run.controller, run.values)
-        row |= fall_row(run.scenario, run.controller, duration_s=run.duration_s)
+        controller = split_label(run.controller)[0]
+        row |= fall_row(run.scenario, controller, duration_s=run.duration_s)
         row["success"] = is_success(row, run.max_torque_ratio)
     except Exception as exc:  # noqa: BLE001 - one run's failure is its row
         row = error_row(run, exception_message(exc))
@@ -129,9 +135,13 @@ def plan_runs(spec: CampaignSpec) -> tuple[list[dict], list[CampaignRun], list[d
         except FallctlError as exc:
             scenario = None
             message = exception_message(exc)
-        for c in spec.controllers:
-            run = CampaignRun(sid, c, values, scenario, spec.duration_s, spec.max_torque_ratio)
-            if scenario is None:
+        for label in spec.arms:
+            variant = split_label(label)[1]
+            arm = scenario
+            if scenario is not None and variant:
+                arm = apply_variant(scenario, spec.variants[variant], f"variants.{variant}")
+            run = CampaignRun(sid, label, values, arm, spec.duration_s, spec.max_torque_ratio)
+            if arm is None:
                 invalid.append(error_row(run, message))
             else:
                 runs.append(run)

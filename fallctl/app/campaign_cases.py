@@ -4,7 +4,8 @@ The worst runs are the ones that did run (status "ok" or "incomplete"), ordered 
 they failed: not a success first, then a trunk or head strike, then never at rest, then
 the highest peak commanded torque ratio. Each gets ``DIR/cases/<sample>.yaml``, the
 sample's whole scenario (``fallctl simulate --scenario DIR/cases/<sample>.yaml
---controller <controller>`` replays it); so does every sample with an error row that
+--controller <controller>`` replays it; ``<sample>@<variant>.yaml`` with a variant's
+overrides); so does every sample with an error row that
 reached a worker, to reproduce the error.
 """
 
@@ -15,6 +16,7 @@ from pathlib import Path
 
 from fallctl.app.campaign_spec import CampaignSpec
 from fallctl.app.scenario_keys import apply_values, scenario_yaml
+from fallctl.app.variants import SEPARATOR, apply_variant, split_label
 from fallctl.errors import FallctlError
 
 CASES_DIR = "cases"
@@ -39,8 +41,11 @@ def worst_runs(rows: list[dict], count: int) -> list[dict]:
 
 def _case_file(out: Path, spec: CampaignSpec, base, row: dict) -> str | None:
     values = {k: row[k] for k in spec.vary}
+    variant = split_label(row["controller"])[1]
     try:
         scenario = apply_values(base, values, f"{spec.name}_{row['sample']}")
+        if variant:
+            scenario = apply_variant(scenario, spec.variants[variant], f"variants.{variant}")
     except FallctlError:
         return None  # an invalid sample: no scenario to replay
     scenario.description = (
@@ -49,7 +54,8 @@ def _case_file(out: Path, spec: CampaignSpec, base, row: dict) -> str | None:
     )
     if spec.duration_s is not None:
         scenario.duration_s = spec.duration_s
-    path = out / CASES_DIR / f"{row['sample']}.yaml"
+    stem = f"{row['sample']}{SEPARATOR}{variant}" if variant else row["sample"]
+    path = out / CASES_DIR / f"{stem}.yaml"
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(scenario_yaml(scenario))
     return str(path.relative_to(out))
@@ -86,7 +92,7 @@ def write_artifacts(out: Path, spec: CampaignSpec, worst: list[dict], *, progres
             print(f"fallctl campaign: artifacts of {row['run']} -> {folder}/", file=sys.stderr)
         fall_row(
             load_scenario(out / row["case"]),
-            row["controller"],
+            split_label(row["controller"])[0],
             duration_s=spec.duration_s,
             out_dir=folder,
             replay=True,

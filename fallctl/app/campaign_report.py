@@ -20,6 +20,7 @@ from fallctl.app.campaign_spec import CampaignSpec
 from fallctl.app.report_plots import ordered
 from fallctl.app.report_render import render_html, render_markdown
 from fallctl.app.stats import paired_difference, wilson_interval
+from fallctl.app.variants import split_label
 
 DEFINITIONS = (
     "**success**: the run reached the end, the CoM came to rest (speed below the "
@@ -109,7 +110,7 @@ def worst_table(worst: list[dict], out_dir: Path) -> tuple[list[str], list[list[
         ratio = r.get("peak_torque_ratio")
         case = r.get("case")
         command = f"`fallctl simulate --scenario {Path(out_dir, case or '')} "
-        command += f"--controller {r['controller']}`"
+        command += f"--controller {split_label(r['controller'])[0]}`"
         artifacts = f" [outputs]({r['artifacts']}/replay.html)" if r.get("artifacts") else ""
         table.append(
             [r["sample"], r["controller"], str(r.get("status"))]
@@ -118,6 +119,17 @@ def worst_table(worst: list[dict], out_dir: Path) -> tuple[list[str], list[list[
             + [f"[{case}]({case})" if case else "-", (command if case else "-") + artifacts]
         )
     return header, table
+
+
+def _variant_blocks(spec: CampaignSpec) -> list[tuple]:
+    """The variants' overrides (each a column ``<controller>@<variant>``), if any."""
+    if not spec.variants:
+        return []
+    items = [
+        f"`@{name}`: " + (", ".join(f"`{k}` = {v}" for k, v in o.items()) or "no override")
+        for name, o in spec.variants.items()
+    ]
+    return [("h2", "Variants (scenario overrides per column)"), ("ul", items)]
 
 
 def _vary_items(spec: CampaignSpec) -> list[str]:
@@ -141,12 +153,13 @@ def report_blocks(
         (
             "p",
             f"{len(rows)} runs: {len(samples)} samples of `{spec.base}` x "
-            f"{len(spec.controllers)} controllers ({', '.join(spec.controllers)}); sampler "
+            f"{len(spec.arms)} controllers ({', '.join(spec.arms)}); sampler "
             f"{spec.sampler}, seed {spec.seed}, "
             + (f"{spec.duration_s} s each." if spec.duration_s else "the base's duration."),
         ),
         ("h2", "Varied parameters"),
         ("ul", _vary_items(spec)),
+        *_variant_blocks(spec),
         ("h2", "Success rates"),
         ("table", *success_table(rows, spec.max_torque_ratio)),
         ("h2", "Paired differences of the success rates"),
@@ -170,7 +183,7 @@ def write_campaign_report(
     out = Path(out_dir)
     # Rows arrive in completion order: order them as the spec does, so that tables and
     # plots list controllers (and pair them) the same way in every run.
-    rank = {c: i for i, c in enumerate(spec.controllers)}
+    rank = {c: i for i, c in enumerate(spec.arms)}
     rows = sorted(rows, key=lambda r: (r["sample"], rank.get(r["controller"], len(rank))))
     plots = plot_ecdfs(out, rows)
     plots.update(plot_outcome_maps(out, rows, list(spec.vary)))

@@ -13,6 +13,9 @@ Loaded from YAML into :class:`CampaignSpec`, every key checked before anything r
       push.force_N: {uniform: [150, 450]}
       push.direction[1]: {uniform: [-0.27, 0.27]}
       contact.mu: {normal: [0.7, 0.1], min: 0.3}
+    variants:                       # optional: each controller once per variant, the
+      paper: {}                     # column <controller>@<variant> (fallctl.app.variants)
+      L: {planner.angular_momentum: true}
 
 Errors name the key at fault (``vary.push.forse_N``, ``samples``); a varied key is
 checked against :class:`fallctl.config.Scenario` with the scenario loader's own schema
@@ -29,6 +32,7 @@ import yaml
 
 from fallctl.app.scenario_files import resolve_controllers, resolve_scenarios
 from fallctl.app.scenario_keys import check_key
+from fallctl.app.variants import arm_labels, parse_variants
 from fallctl.config import Scenario, load_scenario, typed_value
 from fallctl.errors import CampaignError, ScenarioError
 
@@ -68,7 +72,8 @@ class CampaignSpec:
     ``duration_s`` [s] is the simulated time of each run (None: the base scenario's);
     ``max_torque_ratio`` [1] the peak |tau_cmd| / tau_max a successful run stays within;
     ``worst_cases`` the number of worst (sample, controller) runs the report lists, each
-    with a replayable scenario file.
+    with a replayable scenario file; ``variants`` named scenario overrides
+    (:mod:`fallctl.app.variants`), each crossed with every controller.
     """
 
     name: str
@@ -81,6 +86,7 @@ class CampaignSpec:
     vary: dict[str, Distribution] = field(default_factory=dict)
     max_torque_ratio: float = 1.0
     worst_cases: int = 10
+    variants: dict[str, dict] = field(default_factory=dict)
 
     def base_scenario(self) -> Scenario:
         """The base scenario, loaded (a name of ``scenarios/`` or a file path)."""
@@ -92,7 +98,13 @@ class CampaignSpec:
         data = dataclasses.asdict(self)
         data["controllers"] = list(self.controllers)
         data["vary"] = {k: _dist_dict(d) for k, d in self.vary.items()}
+        data["variants"] = {k: dict(v) for k, v in self.variants.items()}
         return data
+
+    @property
+    def arms(self) -> list[str]:
+        """The results columns: controllers, or ``<controller>@<variant>`` per variant."""
+        return arm_labels(self.controllers, self.variants)
 
 
 def _dist_dict(d: Distribution) -> dict:
@@ -159,9 +171,10 @@ def _check_top(data, origin: str, samples: int | None) -> None:
     if not isinstance(data, dict):
         raise CampaignError(f"{origin}: expected a mapping, got {type(data).__name__}")
     for key in data:
-        if key not in _TOP and key != "vary":
+        if key not in _TOP and key not in ("vary", "variants"):
             raise CampaignError(
-                f"{origin}: unknown campaign key '{key}'; valid keys: {', '.join(_TOP)}, vary"
+                f"{origin}: unknown campaign key '{key}'; valid keys: {', '.join(_TOP)}, "
+                "vary, variants"
             )
     for key in ("name", "base", "controllers", "samples"):
         if key not in data and not (key == "samples" and samples is not None):
@@ -195,7 +208,7 @@ def parse_campaign_spec(data, origin: str = "<spec>", samples: int | None = None
     ``samples`` overrides the spec's (``--samples``). Raises CampaignError naming the key.
     """
     _check_top(data, origin, samples)
-    fields = {k: v for k, v in data.items() if k != "vary"}
+    fields = {k: v for k, v in data.items() if k not in ("vary", "variants")}
     if samples is not None:
         fields["samples"] = samples
     _check_values(fields, origin)
@@ -212,7 +225,8 @@ def parse_campaign_spec(data, origin: str = "<spec>", samples: int | None = None
     for key, dist in vary.items():
         check_key(key, base)
         parsed[key] = parse_distribution(key, dist)
-    return dataclasses.replace(spec, vary=parsed)
+    variants = parse_variants(data.get("variants"), base, f"{origin}: variants")
+    return dataclasses.replace(spec, vary=parsed, variants=variants)
 
 
 def load_campaign_spec(

@@ -94,8 +94,11 @@ def _time(text: str) -> float:
 def _cmd_compare(args) -> int:
     from fallctl.app.compare import DEFAULT_OUT as COMPARE_OUT
     from fallctl.app.compare import run_comparison
+    from fallctl.app.variants import parse_variant_args
+    from fallctl.config import Scenario
 
     out = Path(args.out) if args.out else COMPARE_OUT
+    variants = parse_variant_args(args.variants, Scenario())
     rows = run_comparison(
         args.scenarios,
         args.controllers,
@@ -106,6 +109,7 @@ def _cmd_compare(args) -> int:
         replay=not args.no_replay,
         progress=not args.quiet,
         robot=args.robot,
+        variants=variants,
     )
     bad = [r for r in rows if r.get("status") != "ok"]
     print(
@@ -234,6 +238,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--duration", type=float, help="simulated time of each run [s]")
     p.add_argument("--no-replay", action="store_true", help="skip each run's replay.html")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.add_argument(
+        "--variants",
+        nargs="+",
+        metavar="NAME=YAML",
+        help="scenario overrides per column, e.g. paper='{}' "
+        "L='{planner.angular_momentum: true}': every controller once per variant, "
+        "column <controller>@<variant>",
+    )
     _add_robot_option(p)
     p.set_defaults(func=_cmd_compare)
 

@@ -31,6 +31,7 @@ from pathlib import Path
 from fallctl.app import engine
 from fallctl.app.runs import exception_message, fall_row
 from fallctl.app.scenario_files import resolve_controllers, resolve_scenarios
+from fallctl.app.variants import apply_variant, arm_labels, split_label
 from fallctl.errors import FallctlError
 
 DEFAULT_OUT = Path("out") / "compare"
@@ -43,7 +44,8 @@ class RunSpec:
     ``scenario`` is the scenario's identifier (its file stem), ``path`` its YAML file,
     ``duration_s`` [s] the simulated time (None: the scenario's), ``out_dir`` the run's
     folder, ``replay`` whether to write replay.html, ``robot`` the robot (name or robot
-    file; None: the scenario's).
+    file; None: the scenario's), ``overrides`` a variant's dotted scenario overrides
+    (``controller`` is then ``<controller>@<variant>``, :mod:`fallctl.app.variants`).
     """
 
     scenario: str
@@ -53,6 +55,7 @@ class RunSpec:
     duration_s: float | None = None
     replay: bool = True
     robot: str | None = None
+    overrides: dict | None = None
 
     @property
     def key(self) -> str:
@@ -61,7 +64,9 @@ class RunSpec:
 
 
 def _base_row(spec: RunSpec) -> dict:
-    return {"scenario": spec.scenario, "controller": spec.controller, "run": spec.key}
+    row = {"scenario": spec.scenario, "controller": spec.controller, "run": spec.key}
+    variant = split_label(spec.controller)[1]
+    return row | ({"variant": variant} if variant else {})
 
 
 def error_row(spec: RunSpec, message: str) -> dict:
@@ -109,10 +114,11 @@ def run_one(spec: RunSpec) -> dict:
             Path(spec.out_dir, name).unlink(missing_ok=True)
 
         scenario = load_scenario(spec.path, robot=spec.robot)
+        scenario = apply_variant(scenario, spec.overrides or {}, spec.controller)
         with _log_to(Path(spec.out_dir) / "run.log"):
             row |= fall_row(
                 scenario,
-                spec.controller,
+                split_label(spec.controller)[0],
                 duration_s=spec.duration_s,
                 out_dir=spec.out_dir,
                 replay=spec.replay,
@@ -143,6 +149,7 @@ def run_comparison(
     progress: bool = True,
     worker: Callable[[RunSpec], dict] = run_one,
     robot: str | None = None,
+    variants: dict[str, dict] | None = None,
 ) -> list[dict]:
     """Run every (scenario, controller) pair and write the CSV, the report and the runs.
 
@@ -169,6 +176,9 @@ def run_comparison(
         The function that runs one :class:`RunSpec` (tests substitute it).
     robot
         The robot of every run (name or robot file); None: each scenario's.
+    variants
+        ``{name: {dotted key: value}}`` (:func:`fallctl.app.variants.parse_variants`):
+        every controller runs once per variant, column ``<controller>@<variant>``.
 
     Returns
     -------
@@ -184,16 +194,27 @@ def run_comparison(
     controllers = resolve_controllers(controllers)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    variants = variants or {}
+    arms = arm_labels(controllers, variants)
     specs = [
-        RunSpec(name, str(path), c, str(out / f"{name}__{c}"), duration_s, replay, robot)
+        RunSpec(
+            name,
+            str(path),
+            c,
+            str(out / f"{name}__{c}"),
+            duration_s,
+            replay,
+            robot,
+            variants.get(split_label(c)[1]),
+        )
         for name, path in named
-        for c in controllers
+        for c in arms
     ]
-    _write_settings(out, named, controllers, duration_s, jobs)
+    _write_settings(out, named, arms, duration_s, jobs, variants)
     if progress:
         print(
             f"fallctl compare: {len(specs)} runs ({len(named)} scenarios x "
-            f"{len(controllers)} controllers), {min(jobs, len(specs))} at a time -> {out}/",
+            f"{len(arms)} controllers), {min(jobs, len(specs))} at a time -> {out}/",
             file=sys.stderr,
         )
     by_key: dict[str, dict] = {}
@@ -223,7 +244,7 @@ def run_comparison(
     return rows
 
 
-def _write_settings(out: Path, named, controllers, duration_s, jobs) -> None:
+def _write_settings(out: Path, named, controllers, duration_s, jobs, variants) -> None:
     from fallctl.config import load_scenario
 
     scenarios = []
@@ -242,6 +263,7 @@ def _write_settings(out: Path, named, controllers, duration_s, jobs) -> None:
         "controllers": controllers,
         "duration_s": duration_s,
         "jobs": jobs,
+        "variants": variants,
     }
     (out / "compare.json").write_text(json.dumps(settings, indent=2) + "\n")
 

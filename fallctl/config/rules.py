@@ -23,6 +23,7 @@ DERIVED_KEYS = {
     "planner.lmpc": "lmpc",
     "controller.v_stop": "rest_speed_mps",
     "controller.wbqp": "wbqp",
+    "controller.angular_momentum": "planner.angular_momentum",
 }
 
 # Keys whose value must be > 0 (durations [s], periods [s], speeds [m/s], stiffnesses

@@ -176,9 +176,15 @@ class Scenario:
         )
 
     def controller_config(self) -> ControllerConfig:
-        """The whole-body controller's settings, holding this scenario's WBQP settings."""
+        """The whole-body controller's settings, holding this scenario's WBQP settings.
+
+        Its angular-momentum task follows ``planner.angular_momentum`` (one switch).
+        """
         return dataclasses.replace(
-            self.controller, wbqp=self.wbqp_config(), v_stop=self.rest_speed_mps
+            self.controller,
+            wbqp=self.wbqp_config(),
+            v_stop=self.rest_speed_mps,
+            angular_momentum=self.planner.angular_momentum,
         )
 
     def validate(self) -> None:

@@ -56,7 +56,9 @@ class ControllerConfig:
     ``fallback_stiffness_s`` [1/rad] and ``fallback_damping_s`` [s/rad]: the compliant
     gains K = tau_max * fallback_stiffness_s, B = tau_max * fallback_damping_s used when a
     QP fails with no earlier adaptive command to hold; ``v_stop`` [m/s]: the rest speed
-    of the planner-free variant.
+    of the planner-free variant. ``angular_momentum``: the centroidal angular-momentum
+    task (damp L about the CoM, L_ref = 0; gain and weight in `WbqpConfig`) in the phases
+    that have the CoM task (TRACK, REST); derived from ``planner.angular_momentum``.
     """
 
     w_posture_pre: float = 1.0
@@ -70,6 +72,7 @@ class ControllerConfig:
     fallback_damping_s: float = 0.2
     v_stop: float = PAPER_REST_SPEED_MPS
     wbqp: WbqpConfig = field(default_factory=WbqpConfig)
+    angular_momentum: bool = False
 
 
 @dataclass(frozen=True)
@@ -196,7 +199,8 @@ def phase_tasks(
         TRACK: adaptive QP, CoM task on the plan (or sdot_ref = sddot_ref = 0 at the
         current s without a planner), posture q_impact at ``w_posture_track``, ``w_gain``.
         REST: standard QP, CoM set-point, posture of the rest anchor at
-        ``w_posture_rest`` with the PRE posture gains.
+        ``w_posture_rest`` with the PRE posture gains. TRACK and REST add the
+        angular-momentum damping task (L_ref = 0) when ``config.angular_momentum``.
     """
     if phase == PRE:
         return PhaseTasks(
@@ -227,6 +231,7 @@ def _track_tasks(config: ControllerConfig, q_impact, com_now, com_ref) -> PhaseT
             w_com=config.w_com,
             w_posture=config.w_posture_track,
             w_gain=config.w_gain,
+            L_ref=np.zeros(3) if config.angular_momentum else None,
         ),
         adaptive=True,
     )
@@ -243,6 +248,7 @@ def _rest_tasks(config: ControllerConfig, rest: RestAnchor, com_ref) -> PhaseTas
             w_posture=config.w_posture_rest,
             posture_kp=config.posture_kp_pre,
             posture_kd=config.posture_kd_pre,
+            L_ref=np.zeros(3) if config.angular_momentum else None,
         ),
         adaptive=False,
     )

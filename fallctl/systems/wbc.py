@@ -264,7 +264,15 @@ class WholeBodyController(LeafSystem):
             plan.tasks,
             adaptive=plan.adaptive,
             q_gain_ref=q_impact,
-            com=(snap.com, snap.com_velocity, snap.J_com, snap.Jdot_v_com),
+            com=(
+                snap.com,
+                snap.com_velocity,
+                snap.J_com,
+                snap.Jdot_v_com,
+                snap.L,
+                snap.A_L,
+                snap.Adot_L_v,
+            ),
         )
 
     @staticmethod

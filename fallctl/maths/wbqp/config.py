@@ -27,7 +27,14 @@ class WbqpConfig:
     wall fall, 1e-3 left the objective within 1e-5 (median) and 1e-3 (worst) of
     Clarabel's and halved the time of 1e-4 / 1e-5 (adaptive ticks 1.4 vs 2.7 ms median);
     the solution is not unique along the internal-force directions, so the variables
-    themselves may differ more. OSQP options: no polishing (it prints on every solve with
+    themselves may differ more. ``w_angular_momentum`` [(N m)^-2] and
+    ``angular_momentum_kd`` [1/s]: the centroidal angular-momentum task (fallctl's
+    extension, on when ``Tasks.L_ref`` is set), |A_L qddot + Adot_L v - kd (L_ref - L)|^2:
+    L about the CoM driven to L_ref at the rate kd. 1 (N m)^-2 against the CoM task's
+    10 (m/s^2)^-2: the HRP-4-class robot's centroidal inertia at the wall impact has
+    eigenvalues 1.2, 6.1, 6.3 kg m^2 (A_L's base angular columns), so a whole-body
+    rotation residual of 1 rad/s^2 weighs 1.4-39 against a CoM residual of 1 m/s^2's 10.
+    OSQP options: no polishing (it prints on every solve with
     no active row), ``adaptive_rho_interval`` 25 (OSQP's default adapts rho on
     measured setup time, so two runs of one fall could differ; a fixed interval does not).
     """
@@ -39,6 +46,8 @@ class WbqpConfig:
     w_qddot: float = 1e-3
     w_tau: float = 1e-6
     w_contact: float = 100.0
+    w_angular_momentum: float = 1.0
+    angular_momentum_kd: float = 10.0
     contact_damping: float = 20.0
     com_kp: float = 100.0
     com_kd: float = 20.0

@@ -232,7 +232,8 @@ class WholeBodyQP:
         ``H`` (nv, nv), ``c`` (nv,) from the plant; ``q_joints`` [rad], ``v_joints``
         [rad/s] over the joints; ``points`` the sticking contacts (at most ``max_points``);
         ``q_gain_ref`` [rad]: the reference of the PD law tau = K e - B qdot (the posture at
-        impact); ``com``: (s, sdot, J_com, Jdot_v_com), needed by a CoM task;
+        impact); ``com``: (s, sdot, J_com, Jdot_v_com), needed by a CoM task, followed by
+        (L, A_L, Adot_L v) for an angular-momentum task (``steps.acceleration_tasks``);
         ``qddot_bounds``: optional (lower, upper) joint acceleration bounds [rad/s^2].
         A failed solve returns ``success=False`` with its ``status`` and ``reason``.
 

@@ -116,24 +116,48 @@ def eliminate_dynamics(H, c, force_of_x):
     return solved[:, :-1], solved[:, -1], H_cholesky
 
 
+def angular_momentum_task(cfg, L_ref, L, A_L, Adot_L_v):
+    """The centroidal angular-momentum task as (J_t, a_t, w): w |A_L qddot - a_t|^2.
+
+    Euler's equation, which the paper leaves out, as a task on the robot's rate of L about
+    its CoM: dL/dt = A_L qddot + Adot_L v is driven to kd (L_ref - L), so
+    a_t = kd (L_ref - L) - Adot_L v [N m], with kd = ``cfg.angular_momentum_kd`` [1/s]
+    and w = ``cfg.w_angular_momentum`` [(N m)^-2]. ``L``, ``L_ref`` (3,) [kg m^2/s],
+    ``A_L`` (3, nv), ``Adot_L_v`` (3,) [N m] (the snapshot's, from the plant's bias term).
+    """
+    a_t = cfg.angular_momentum_kd * (np.asarray(L_ref) - L) - np.asarray(Adot_L_v)
+    return A_L, a_t, cfg.w_angular_momentum
+
+
 def acceleration_tasks(cfg, tasks: Tasks, nv, joint_v_index, q, qdot, points, com):
     """The tasks as W (nv, nv), r (nv,): sum_t w_t |J_t qddot - a_t|^2 = q''^T W q'' - 2 r^T q''.
 
     The regulariser w_qddot |qddot|^2; the CoM task (``tasks.com`` and ``com`` = (s [m],
-    sdot [m/s], J_com, Jdot_v_com)), a_t = sddot_ref + kp (s_ref - s) + kd (sdot_ref - sdot)
-    - Jdot_v_com; the posture task over the joints, a_t = kp (q_ref - q) - kd qdot; and one
-    sticking task per contact point, a_p = -(Jdot_p v + k_v J_p v) (module docstring of
-    ``qp``). Constants are dropped.
+    sdot [m/s], J_com, Jdot_v_com, and for the angular-momentum task L, A_L, Adot_L v)),
+    a_t = sddot_ref + kp (s_ref - s) + kd (sdot_ref - sdot) - Jdot_v_com; the centroidal
+    angular-momentum task when ``tasks.L_ref`` is set (:func:`angular_momentum_task`); the
+    posture task over the joints, a_t = kp (q_ref - q) - kd qdot; and one sticking task
+    per contact point, a_p = -(Jdot_p v + k_v J_p v) (module docstring of ``qp``).
+    Constants are dropped.
     """
     W = (cfg.w_qddot if tasks.w_qddot is None else tasks.w_qddot) * np.eye(nv)
     r = np.zeros(nv)
     if tasks.com is not None:
         w = cfg.w_com if tasks.w_com is None else tasks.w_com
-        s, sdot, J_com, Jdot_v_com = com
+        s, sdot, J_com, Jdot_v_com = com[:4]
         s_ref, sdot_ref, sddot_ref = tasks.com
         a_com = sddot_ref + cfg.com_kp * (s_ref - s) + cfg.com_kd * (sdot_ref - sdot) - Jdot_v_com
         W += w * J_com.T @ J_com
         r += w * J_com.T @ a_com
+    if tasks.L_ref is not None:
+        if com is None or len(com) < 7 or com[6] is None:
+            raise WbqpInputError(
+                "whole-body QP: the angular-momentum task needs (L, A_L, Adot_L v) after the "
+                "CoM terms in com"
+            )
+        A_L, a_L, w = angular_momentum_task(cfg, tasks.L_ref, *com[4:7])
+        W += w * A_L.T @ A_L
+        r += w * A_L.T @ a_L
     if tasks.q_ref is not None:
         w = cfg.w_posture if tasks.w_posture is None else tasks.w_posture
         kp = cfg.posture_kp if tasks.posture_kp is None else tasks.posture_kp
@@ -232,6 +256,7 @@ __all__ = [
     "TickTerms",
     "acceleration_tasks",
     "add_regularisation",
+    "angular_momentum_task",
     "clipped_solution",
     "eliminate_dynamics",
     "gain_scaling",

@@ -29,8 +29,10 @@ class Tasks:
     """The tasks of one tick.
 
     ``com``: (s_ref [m], sdot_ref [m/s], sddot_ref [m/s^2]) or None; ``q_ref`` [rad]: the
-    posture reference over the joints or None; weights and posture gains [1/s^2], [1/s]
-    override the config's.
+    posture reference over the joints or None; ``L_ref`` [kg m^2/s]: the centroidal
+    angular momentum's target (zero: damp L), or None for no such task (fallctl's
+    extension, :func:`fallctl.maths.wbqp.steps.angular_momentum_task`); weights and
+    posture gains [1/s^2], [1/s] override the config's.
     """
 
     com: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
@@ -41,6 +43,7 @@ class Tasks:
     posture_kp: float | None = None
     posture_kd: float | None = None
     w_qddot: float | None = None
+    L_ref: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
