@@ -65,9 +65,9 @@ def parse_variants(data, base: Scenario, where: str = "variants") -> dict[str, d
 
     Raises CampaignError naming ``variants.<name>`` and the key at fault.
     """
-    if data is None:
+    if data is None or data == {}:
         return {}
-    if not isinstance(data, dict) or not data:
+    if not isinstance(data, dict):
         raise CampaignError(f"{where}: expected a mapping of names to {{dotted.key: value}}")
     out = {}
     for name, overrides in data.items():

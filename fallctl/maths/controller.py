@@ -72,7 +72,7 @@ class ControllerConfig:
     fallback_damping_s: float = 0.2
     v_stop: float = PAPER_REST_SPEED_MPS
     wbqp: WbqpConfig = field(default_factory=WbqpConfig)
-    angular_momentum: bool = False
+    angular_momentum: bool = True
 
 
 @dataclass(frozen=True)
