@@ -10,7 +10,7 @@ from scipy.optimize import linprog
 
 from fallctl.config import Scenario
 from fallctl.errors import SingularLimbError
-from fallctl.maths.planner import ReducedModelPlanner, nearest_surfaces
+from fallctl.maths.planner import PlannerConfig, ReducedModelPlanner, nearest_surfaces
 from fallctl.maths.polytope.force_map import limb_force_map
 from fallctl.maths.polytope.limb import limb_polytope
 from fallctl.maths.polytope.zonotope import torque_zonotope
@@ -208,12 +208,15 @@ def test_stretched_arm_is_singular(hrp4_plant):
         limb_force_map("lh", *snap.limb_terms(robot, "lh"))
 
 
+@pytest.mark.parametrize("euler", [False, True])
 @pytest.mark.parametrize("impact", ["wall_impact", "wall_impact_g1"])
-def test_planner_step_at_the_wall_impact(impact, request):
+def test_planner_step_at_the_wall_impact(impact, euler, request):
     """FDQP at the impact state: the feet hold the vertical gravity (paper Fig. 3b), the
-    hands brake, and the shares sum to the whole."""
+    hands brake, and the shares sum to the whole. With Euler's rows (fallctl's
+    extension) the hands take part of the weight so that the gravity shares have no
+    moment about the CoM (8.5 % on the HRP-4-class robot): the feet hold 85-100 %."""
     robot, snap, surfaces = request.getfixturevalue(impact)
-    planner = ReducedModelPlanner(robot)
+    planner = ReducedModelPlanner(robot, PlannerConfig(angular_momentum=euler))
     step = planner.plan(snap, LIMB_NAMES, nearest_surfaces(snap, surfaces), 0.7)
     assert step.success, step.reason
     d = step.distribution
@@ -223,7 +226,12 @@ def test_planner_step_at_the_wall_impact(impact, request):
         sum(np.asarray(d.sdot0_c[c]) for c in d.limbs), snap.com_velocity, atol=1e-6
     )
     feet_z = sum(d.g_c[c][2] for c in ("lf", "rf"))
-    assert feet_z == pytest.approx(-9.81, abs=0.05)
+    if euler:
+        assert d.moments == "hard"
+        assert -9.81 - 0.05 < feet_z < -0.85 * 9.81
+    else:
+        assert d.moments == "off"
+        assert feet_z == pytest.approx(-9.81, abs=0.05)
     assert d.k > 5.0
     hands_x = sum(d.sdot0_c[c][0] for c in ("lh", "rh"))
     assert hands_x > 0.8 * snap.com_velocity[0]
