@@ -31,11 +31,12 @@ from pydrake.solvers import ClarabelSolver, ClpSolver, MathematicalProgram, Solv
 from fallctl.errors import (
     GravitySupportInfeasibleError,
 )
+from fallctl.maths.fdqp.assembly import assemble
 from fallctl.maths.fdqp.config import FdqpConfig
 from fallctl.maths.fdqp.hrep import HrepProgram
 from fallctl.maths.fdqp.inputs import check_inputs, diagnose_gravity_support
-from fallctl.maths.fdqp.moments import HARD, OFF, SOFT, moment_residuals
-from fallctl.maths.fdqp.result import FdqpInputs, ForceDistribution, verify_distribution
+from fallctl.maths.fdqp.moments import HARD, OFF, SOFT
+from fallctl.maths.fdqp.result import FdqpInputs, ForceDistribution
 from fallctl.maths.fdqp.vertex_form import VertexProgram
 from fallctl.model.spec import LIMB_NAMES
 from fallctl.model.world import GRAVITY_W
@@ -212,7 +213,7 @@ class ForceDistributionQP:
         solve_time = time.perf_counter() - t0
         parts = program.unpack(x, inputs, s_g, s_a)
         k = float(x[program.k_index])
-        return _assemble(inputs, cfg, parts, (k, k_lp, mode), status, solve_time)
+        return assemble(inputs, cfg, parts, (k, k_lp, mode), status, solve_time)
 
     def _max_k(self, lp, inputs, s_g, s_a, mode):
         """Stage one: the max-k LP, with eq. 22'-23' hard, or weighed when that is infeasible.
@@ -306,59 +307,6 @@ class ForceDistributionQP:
         )
 
 
-def _assemble(inputs, cfg, parts, gains, status, solve_time) -> ForceDistribution:
-    """Eq. 29-30 from the forces, the degenerate cases, and the verification of eq. 22-27.
-
-    ``gains`` = (k, k_lp, the moment mode).
-    """
-    k, k_lp, mode = gains
-    limbs, M, sdot0 = inputs.limbs, inputs.M, inputs.sdot0
-    reasons = ["low_speed"] if float(np.linalg.norm(sdot0)) < cfg.min_speed else []
-    dist = ForceDistribution(limbs=limbs, success=True, status=status, k=k, moments=mode, **parts)
-    reason = verify_distribution(dist, inputs, cfg)
-    if k < cfg.k_zero:
-        # Eq. 30 divides by k: no limb brakes, so the velocity is split evenly and the
-        # braking forces set to 0, which keeps sum_c sdot0_c = sdot0 and f_a = -k M sdot0_c.
-        k = 0.0
-        reasons.append("k_zero")
-        parts["f_a"] = {c: np.zeros(3) for c in limbs}
-        parts["alpha_a"] = {c: np.zeros_like(a) for c, a in parts["alpha_a"].items()}
-        parts["mu_c"] = {c: 0.0 for c in limbs}
-    f_g, f_a = parts["f_g"], parts["f_a"]
-    if k > 0.0:
-        sdot0_c = {c: -f_a[c] / (k * M) for c in limbs}
-    else:
-        sdot0_c = {c: sdot0 / len(limbs) for c in limbs}
-    res_g = res_a = np.full(3, np.nan)
-    if inputs.moments is not None:
-        res_g, res_a = moment_residuals(inputs.moments, limbs, f_g, f_a, k)
-    return ForceDistribution(
-        limbs=limbs,
-        success=not reason,
-        status=status if not reason else "verification_failed",
-        reason=f"FDQP ({cfg.solver}, {inputs.form}) solution fails: {reason}" if reason else "",
-        form=inputs.form,
-        k=k,
-        k_lp=k_lp,
-        g_c={c: _frozen(-f_g[c] / M) for c in limbs},
-        sdot0_c={c: _frozen(s) for c, s in sdot0_c.items()},
-        f_g={c: _frozen(f) for c, f in f_g.items()},
-        f_a={c: _frozen(f) for c, f in f_a.items()},
-        lambda_c=parts["lambda_c"],
-        mu_c=parts["mu_c"],
-        alpha_g={c: _frozen(a) for c, a in parts["alpha_g"].items()},
-        alpha_a={c: _frozen(a) for c, a in parts["alpha_a"].items()},
-        degenerate=bool(reasons),
-        degenerate_reason="+".join(reasons),
-        k_capped=k >= cfg.k_max * (1.0 - 1e-6),
-        solver=cfg.solver,
-        solve_time=solve_time,
-        moments=mode,
-        moment_residual_g=_frozen(res_g),
-        moment_residual_a=_frozen(res_a),
-    )
-
-
 def max_absorbable_k(
     vertices: Mapping[str, np.ndarray], M: float, sdot0, g=GRAVITY_W, k_max: float = math.inf
 ) -> float:
@@ -397,9 +345,3 @@ def max_absorbable_k(
     if not res.is_success():
         ForceDistributionQP()._failure(inputs, lp, res, "max-k LP (Clp)", 0.0).raise_for_failure()
     return float(res.GetSolution(lp.x)[lp.k_index]) if moving else k_max
-
-
-def _frozen(a):
-    a = np.array(a, float)
-    a.flags.writeable = False
-    return a
