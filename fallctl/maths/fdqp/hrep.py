@@ -50,9 +50,14 @@ follow eq. 22-23 in the equality block, over six slacks e appended to x:
     \sum_c [r_c]_\times x_{g,c} / \ell - e_g = 0 \quad (22'), \qquad
     \sum_c [r_c]_\times x_{a,c} / \ell + k L^0 / (s_a \ell) - e_a = 0 \quad (23'),
 
-e boxed to 0 (hard) or free with the cost w_moment |e|^2 (soft). They fix the gravity
-split that eq. 28 leaves free (a moment about the CoM is what the hands' and feet's
-shares differ by), which is where the two forms' tie-breaks differed.
+e boxed to 0 (hard) or free with the cost w_moment |e|^2 (soft). They fix part of the
+split that eq. 28 leaves free, but not all of it: with 4 limbs the 12 gravity-force
+components meet 6 rows (eq. 22, 22'). Measured on the 65 planning states of a recorded
+wall fall (61 hard, 4 soft): k agrees between the forms to 1.1e-6 relative (1.2e-4
+without the rows), the gravity shares to 3.9 % of M g (9.6 % without) and the braking
+shares to 4.6 % of k M |sdot0| (17.7 % without); in closed loop the paper's fall rests
+1.012 s after impact with the vertex form and 0.572 s with this one (0.949 and 0.962 s
+without the rows, with the current whole-body QP), so the tie-break still matters.
 """
 
 from __future__ import annotations
