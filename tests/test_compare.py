@@ -210,3 +210,27 @@ def test_every_scenario_file_loads_and_documents_itself():
     assert load_scenario(files["wall_fall"]).push == Scenario().push  # the paper's values
     assert not load_scenario(files["ground_fall"]).wall.enabled
     assert load_scenario(files["side_wall"]).wall.yaw_deg == 90.0
+
+
+def test_variants_are_columns_and_their_overrides_reach_the_runs(tmp_path, ray_cluster):
+    """Two variants of one short scenario: each a column <controller>@<variant> with its
+    variant in its own column, and each run simulated with its overrides."""
+    good = tmp_path / "short.yaml"
+    good.write_text("name: short\nduration_s: 0.05\n")
+    out = tmp_path / "out"
+    rc, stdout, _ = run_cli(
+        ["compare", "--scenarios", str(good), "--controllers", "pd", "--jobs", "2"]
+        + ["--no-replay", "--out", str(out), "--variants", "base={}", "short={duration_s: 0.03}"]
+    )
+    assert rc == 0, stdout
+    rows = {r["controller"]: r for r in read_metrics_csv(out / "metrics.csv")}
+    assert set(rows) == {"pd@base", "pd@short"}
+    assert rows["pd@short"]["variant"] == "short"
+    assert rows["pd@base"]["sim_time_s"] == pytest.approx(0.05)
+    assert rows["pd@short"]["sim_time_s"] == pytest.approx(0.03)
+    assert (out / "short__pd@short" / "metrics.json").is_file()
+    rc, _, stderr = run_cli(
+        ["compare", "--scenarios", str(good), "--variants", "x={duration_sec: 1}"]
+        + ["--out", str(out)]
+    )
+    assert rc == 2 and "--variants.x" in stderr and "duration_sec" in stderr
