@@ -21,6 +21,7 @@ from fallctl.maths.fdqp.distribution import FdqpConfig, ForceDistribution, Force
 from fallctl.maths.lmpc.limb import LimbProblem, LimbResult, LmpcConfig
 from fallctl.maths.lmpc.multi import LimbMpcSet
 from fallctl.maths.lmpc.recombine import PAPER_REST_SPEED_MPS, CoMTrajectory, recombine
+from fallctl.maths.polytope.batch import limb_force_maps
 from fallctl.maths.polytope.force_map import DEFAULT_MAX_CONDITION, LimbForceMap, limb_force_map
 from fallctl.maths.polytope.limb import LimbPolytope, limb_polytope
 from fallctl.maths.snapshot import DynamicsSnapshot
@@ -118,8 +119,12 @@ class ReducedModelPlanner:
         fmap = limb_force_map(
             limb, H_c, J_c, Jdot_v_c, c_c, max_condition=self.config.max_condition
         )
+        return fmap, self._polytope(fmap, limb, surface, mu)
+
+    def _polytope(self, fmap: LimbForceMap, limb: str, surface: Surface, mu: float):
+        """Eq. 10-13 of one limb from its force map; raises FallctlError."""
         tau_max = self.robot.tau_max[self.robot.limb_joints[limb]]
-        poly = limb_polytope(
+        return limb_polytope(
             limb,
             fmap.C_c,
             fmap.d_c,
@@ -129,16 +134,22 @@ class ReducedModelPlanner:
             surface.E,
             method=self.config.polytope_method,
         )
-        return fmap, poly
 
     def polytopes(
         self, snapshot, limbs, surfaces: dict[str, Surface], mu: float, step: PlanStep
     ) -> None:
         """Fill ``step`` with the limbs' force maps and polytopes; errors per limb."""
         t0 = time.perf_counter()
-        for limb in limbs:
+        # The limbs' force maps in one stacked computation (eq. 9, polytope.batch), then
+        # each limb's polytope; the same maps as limb_polytope's, to rounding.
+        terms = {limb: snapshot.limb_terms(self.robot, limb) for limb in limbs}
+        fmaps = limb_force_maps(terms, max_condition=self.config.max_condition)
+        for limb, fmap in fmaps.items():
+            if isinstance(fmap, FallctlError):
+                step.limb_errors[limb] = str(fmap)
+                continue
             try:
-                fmap, poly = self.limb_polytope(snapshot, limb, surfaces[limb], mu)
+                poly = self._polytope(fmap, limb, surfaces[limb], mu)
             except FallctlError as exc:
                 step.limb_errors[limb] = str(exc)
                 continue

@@ -181,23 +181,8 @@ def limb_force_map(
     SingularLimbError
         If ``cond(J_c) > max_condition``.
     """
-    H_c = as_limb_array(limb, "H_c [kg m^2]", H_c, (-1, -1))
+    H_c, J_c, Jdot_v_c, c_c = checked_limb_terms(limb, H_c, J_c, Jdot_v_c, c_c)
     n = H_c.shape[0]
-    if H_c.shape != (n, n) or n < 3:
-        raise LimbInputError(
-            f"limb '{limb}': H_c [kg m^2] has shape {H_c.shape}, expected (n, n) with n >= 3"
-        )
-    J_c = as_limb_array(limb, "J_c [m]", J_c, (3, n))
-    Jdot_v_c = as_limb_array(limb, "Jdot_v_c [m/s^2]", Jdot_v_c, (3,))
-    c_c = as_limb_array(limb, "c_c [N m]", c_c, (n,))
-
-    asym = float(np.max(np.abs(H_c - H_c.T)))
-    scale = float(np.max(np.abs(H_c)))
-    if asym > _SYMMETRY_RTOL * scale:
-        raise ModelError(
-            f"limb '{limb}': H_c is not symmetric (max |H - H^T| = {asym:.3g}, "
-            f"tolerance {_SYMMETRY_RTOL * scale:.3g})"
-        )
     # numpy's LAPACK only: scipy.linalg.lapack links a second OpenBLAS whose idle threads
     # spin against numpy's; alternating the two made this 7x7 map take 0.16 ms median and
     # 35 ms at p90 inside the planning loop on the loaded 2-core machine (measured).
@@ -231,3 +216,34 @@ def limb_force_map(
         d_c=sol[:, 3 + n],
         J_c_condition=condition,
     )
+
+
+def checked_limb_terms(limb: str, H_c, J_c, Jdot_v_c, c_c) -> tuple[np.ndarray, ...]:
+    """The inputs of :func:`limb_force_map` as checked float arrays (H_c, J_c, Jdot_v_c, c_c).
+
+    Raises
+    ------
+    LimbInputError
+        If the shapes disagree or a limb has fewer than 3 joints.
+    NonFiniteInputError
+        If an input has a NaN or infinite entry.
+    ModelError
+        If ``H_c`` is not symmetric.
+    """
+    H_c = as_limb_array(limb, "H_c [kg m^2]", H_c, (-1, -1))
+    n = H_c.shape[0]
+    if H_c.shape != (n, n) or n < 3:
+        raise LimbInputError(
+            f"limb '{limb}': H_c [kg m^2] has shape {H_c.shape}, expected (n, n) with n >= 3"
+        )
+    J_c = as_limb_array(limb, "J_c [m]", J_c, (3, n))
+    Jdot_v_c = as_limb_array(limb, "Jdot_v_c [m/s^2]", Jdot_v_c, (3,))
+    c_c = as_limb_array(limb, "c_c [N m]", c_c, (n,))
+    asym = float(np.max(np.abs(H_c - H_c.T)))
+    scale = float(np.max(np.abs(H_c)))
+    if asym > _SYMMETRY_RTOL * scale:
+        raise ModelError(
+            f"limb '{limb}': H_c is not symmetric (max |H - H^T| = {asym:.3g}, "
+            f"tolerance {_SYMMETRY_RTOL * scale:.3g})"
+        )
+    return H_c, J_c, Jdot_v_c, c_c

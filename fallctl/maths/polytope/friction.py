@@ -84,3 +84,36 @@ def friction_pyramid_edges(mu: float, E_c) -> np.ndarray:
     """
     D = np.array([[-mu, -mu, 1.0], [-mu, mu, 1.0], [mu, -mu, 1.0], [mu, mu, 1.0]])
     return D @ np.asarray(E_c, dtype=float).T / np.sqrt(1.0 + 2.0 * mu * mu)
+
+
+class PyramidCache:
+    """Eq. 12's rows ``G_f`` and unit edges of each (mu, E_c) met, validated once.
+
+    A planning step builds four polytopes on the same two surfaces (wall, ground) every
+    15 ms; rebuilding and re-checking their pyramids cost ~50 us a limb of the ~1 ms
+    polytope (measured on the recorded wall fall, loaded 2-core machine). The arrays
+    returned are read-only: callers share them.
+    """
+
+    def __init__(self, max_entries: int = 64):
+        self._entries: dict[tuple[float, bytes], tuple[np.ndarray, np.ndarray]] = {}
+        self._max_entries = max_entries
+
+    def get(self, mu: float, E_c, *, limb: str = "") -> tuple[np.ndarray, np.ndarray]:
+        """(G_f (4, 3) [-], edges (4, 3) [-]) of :func:`friction_pyramid` and its edges.
+
+        Raises the same errors as :func:`friction_pyramid` (naming ``limb``).
+        """
+        E_c = np.asarray(E_c, dtype=float)
+        if np.ndim(mu) != 0 or E_c.shape != (3, 3):
+            return friction_pyramid(mu, E_c, limb=limb), friction_pyramid_edges(mu, E_c)
+        key = (float(mu), E_c.tobytes())
+        entry = self._entries.get(key)
+        if entry is None:
+            G_f = friction_pyramid(mu, E_c, limb=limb)
+            edges = friction_pyramid_edges(float(mu), E_c)
+            G_f.flags.writeable = edges.flags.writeable = False
+            if len(self._entries) >= self._max_entries:  # surfaces rarely change: reset
+                self._entries.clear()
+            entry = self._entries[key] = (G_f, edges)
+        return entry

@@ -23,7 +23,11 @@ import numpy as np
 
 from fallctl.errors import EmptyPolytopeError, LimbInputError, PolyhedronError
 from fallctl.maths.polytope.force_map import as_limb_array
-from fallctl.maths.polytope.friction import friction_pyramid, friction_pyramid_edges
+from fallctl.maths.polytope.friction import (
+    PyramidCache,
+    friction_pyramid,
+    friction_pyramid_edges,
+)
 from fallctl.maths.polytope.vertices import (
     VERTEX_TOL,
     _check_vertices,
@@ -167,6 +171,9 @@ def _intersect(G_act, h_act, G_f, h_f, limb, outer_vertices, edge_lines, tol) ->
     return Intersection(G[rows], h[rows] * s, V * s, vertex_method, reason)
 
 
+_PYRAMIDS = PyramidCache()
+
+
 @dataclass(frozen=True)
 class LimbPolytope:
     """Torque-limited friction polytope of one limb (eq. 11-13).
@@ -231,6 +238,7 @@ def limb_polytope(
     *,
     method: str = "closed_form",
     parallel_tol: float = PARALLEL_TOL,
+    pyramids: PyramidCache | None = None,
 ) -> LimbPolytope:
     """Torque-limited friction polytope ``G_c F_c <= h_c`` and its vertices (eq. 10-13).
 
@@ -253,6 +261,9 @@ def limb_polytope(
         with closed-form fallback).
     parallel_tol : float, optional
         Angle [rad] for merging parallel generators (closed form).
+    pyramids : PyramidCache, optional
+        Where eq. 12's rows and edges are kept from step to step; default a module-wide
+        cache (keyed on the values of mu and E_c, so sharing it changes no result).
 
     Returns
     -------
@@ -270,7 +281,8 @@ def limb_polytope(
     if method not in ("closed_form", "cdd"):
         raise LimbInputError(f"limb '{limb}': unknown zonotope method {method!r}")
     centre, gens = torque_zonotope(C_c, d_c, tau_min, tau_max, limb=limb)
-    G_f = friction_pyramid(mu, E_c, limb=limb)
+    pyramids = _PYRAMIDS if pyramids is None else pyramids
+    G_f, rays = pyramids.get(mu, E_c, limb=limb)
     if method == "closed_form":
         zon = zonotope_hrep_closed_form(centre, gens, limb=limb, parallel_tol=parallel_tol)
     else:
@@ -284,7 +296,6 @@ def limb_polytope(
         raise EmptyPolytopeError(
             limb, f"the torque zonotope's largest normal force is {cap:.3g} N <= 0 (pull only)"
         )
-    rays = friction_pyramid_edges(mu, E_c)
     outer = np.concatenate((np.zeros((1, 3)), rays * (cap * np.sqrt(1.0 + 2.0 * mu * mu))))
     lines = _edge_lines(zon, G_f, rays, normal, cap, mu) if zon.method == "closed_form" else None
     inter = _intersect(zon.G_act, zon.h_act, G_f, np.zeros(4), limb, outer, lines, VERTEX_TOL)

@@ -1,0 +1,110 @@
+"""The planner's fast polytope path against the per-limb one: stacked force maps (eq. 9)
+and cached friction pyramids (eq. 12) give the maps, rows and vertices of the reference."""
+
+import numpy as np
+import pytest
+
+from fallctl.errors import ModelError, NonFiniteInputError, SingularLimbError
+from fallctl.maths.planner import ReducedModelPlanner, nearest_surfaces
+from fallctl.maths.polytope.batch import limb_force_maps
+from fallctl.maths.polytope.force_map import limb_force_map
+from fallctl.maths.polytope.friction import (
+    PyramidCache,
+    friction_pyramid,
+    friction_pyramid_edges,
+)
+from fallctl.maths.polytope.limb import limb_polytope
+from fallctl.maths.polytope.zonotope import PARALLEL_TOL
+from fallctl.model.spec import LIMB_NAMES
+
+
+def _terms(wall_impact):
+    robot, snap, _ = wall_impact
+    return {c: snap.limb_terms(robot, c) for c in LIMB_NAMES}
+
+
+def test_stacked_force_maps_match_each_limb_alone(wall_impact):
+    """Arms (7 joints) and legs (6, padded to 7) stacked: the same eq. 9 to rounding."""
+    terms = _terms(wall_impact)
+    assert len({t[0].shape[0] for t in terms.values()}) == 2  # the padding is exercised
+    stacked = limb_force_maps(terms)
+    for c, (H_c, J_c, Jdot_v_c, c_c) in terms.items():
+        alone = limb_force_map(c, H_c, J_c, Jdot_v_c, c_c)
+        got = stacked[c]
+        assert got.C_c.shape == alone.C_c.shape == J_c.shape
+        np.testing.assert_allclose(got.C_c, alone.C_c, rtol=0, atol=1e-12 * np.abs(alone.C_c).max())
+        np.testing.assert_allclose(got.d_c, alone.d_c, rtol=0, atol=1e-12 * np.abs(alone.d_c).max())
+        np.testing.assert_allclose(got.Lambda_c, alone.Lambda_c, rtol=1e-12)
+        assert got.J_c_condition == pytest.approx(alone.J_c_condition, rel=1e-12)
+        # Eq. 9's defining identity, independently of either computation: at zero torque
+        # and the limb's acceleration from eq. 7, eq. 8 holds.
+        F = got.d_c
+        qddot = np.linalg.solve(H_c, J_c.T @ F - c_c)
+        np.testing.assert_allclose(J_c @ qddot + Jdot_v_c, 0.0, atol=1e-9 * np.abs(F).max())
+
+
+def test_stacked_force_maps_keep_errors_per_limb(wall_impact):
+    terms = _terms(wall_impact)
+    H, J, Jd, c = terms["lf"]
+    bad = dict(terms)
+    bad["lf"] = (-H, J, Jd, c)  # not positive definite
+    bad["rh"] = (terms["rh"][0], terms["rh"][1], np.array([np.nan, 0, 0]), terms["rh"][3])
+    J_flat = J.copy()
+    J_flat[2] = J_flat[1]  # rank 2: singular
+    bad["rf"] = (terms["rf"][0], J_flat, terms["rf"][2], terms["rf"][3])
+    out = limb_force_maps(bad)
+    assert list(out) == list(terms)
+    assert isinstance(out["lf"], ModelError) and "'lf'" in str(out["lf"])
+    assert isinstance(out["rh"], NonFiniteInputError) and "'rh'" in str(out["rh"])
+    assert isinstance(out["rf"], SingularLimbError) and out["rf"].limb == "rf"
+    alone = limb_force_map("lh", *terms["lh"])
+    np.testing.assert_allclose(
+        out["lh"].C_c, alone.C_c, rtol=0, atol=1e-12 * np.abs(alone.C_c).max()
+    )
+
+
+def test_cached_pyramid_is_eq_12_and_still_checks_its_inputs():
+    E = np.linalg.qr(np.random.default_rng(3).normal(size=(3, 3)))[0]
+    E *= np.sign(np.linalg.det(E))
+    cache = PyramidCache()
+    G_f, edges = cache.get(0.7, E, limb="lh")
+    assert cache.get(0.7, E.copy(), limb="rh")[0] is G_f  # same values: same entry
+    np.testing.assert_array_equal(G_f, friction_pyramid(0.7, E))
+    np.testing.assert_array_equal(edges, friction_pyramid_edges(0.7, E))
+    assert np.all(np.abs(G_f @ edges.T).max(axis=1) > 0)
+    # Each edge lies on two of the pyramid's planes and inside the other two.
+    assert np.all((np.abs(G_f @ edges.T) < 1e-12).sum(axis=1) == 2)
+    with pytest.raises(ValueError):
+        G_f[0, 0] = 1.0  # shared: read-only
+    with pytest.raises(Exception, match="'lf'.*mu"):
+        cache.get(-0.1, E, limb="lf")
+    with pytest.raises(Exception, match="'lf'.*rotation"):
+        cache.get(0.7, 2.0 * E, limb="lf")
+
+
+def test_planner_polytopes_match_the_per_limb_reference(wall_impact):
+    """The planner's stage (stacked maps, cached pyramids) against the per-limb path
+    (limb_polytope with its own map and a fresh pyramid): the same facets and vertices;
+    and against cdd's zonotope (the paper's path): each inside the other's facets, to the
+    merge of parallel generators (Hausdorff <= PARALLEL_TOL sum |g_k|)."""
+    robot, snap, surfaces = wall_impact
+    planner = ReducedModelPlanner(robot)
+    near = nearest_surfaces(snap, surfaces)
+    step = planner.new_step(snap, LIMB_NAMES)
+    planner.polytopes(snap, LIMB_NAMES, near, 0.7, step)
+    assert set(step.polytopes) == set(LIMB_NAMES), step.limb_errors
+    for c in LIMB_NAMES:
+        fmap = limb_force_map(c, *snap.limb_terms(robot, c))
+        tau = robot.tau_max[robot.limb_joints[c]]
+        args = (c, fmap.C_c, fmap.d_c, -tau, tau, 0.7, near[c].E)
+        ref = limb_polytope(*args, pyramids=PyramidCache())
+        got = step.polytopes[c]
+        scale = np.abs(ref.h_c).max()
+        assert got.vertices.shape == ref.vertices.shape and got.G_c.shape == ref.G_c.shape
+        np.testing.assert_allclose(got.vertices, ref.vertices, rtol=0, atol=1e-9 * scale)
+        np.testing.assert_allclose(got.G_c, ref.G_c, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(got.h_c, ref.h_c, rtol=0, atol=1e-9 * scale)
+        cdd = limb_polytope(*args, method="cdd", pyramids=PyramidCache())
+        merge = PARALLEL_TOL * np.abs(fmap.C_c * tau).sum() + 1e-9 * scale
+        assert (cdd.G_c @ got.vertices.T - cdd.h_c[:, None]).max() < merge
+        assert (got.G_c @ cdd.vertices.T - got.h_c[:, None]).max() < merge
