@@ -196,6 +196,9 @@ def _adaptive_summary(extras, context, logs, robot) -> dict:
         "qp_tick_time_p99_ms": float(np.percentile(ticks, 99) * 1e3),
         "qp_tick_time_max_ms": float(ticks.max() * 1e3),
         "qp_ticks_over_period": int(np.count_nonzero(ticks > period)),
+        # What the loop did with a late tick: the simulated clock waits for it, so its
+        # command is applied as if on time (a robot would hold the previous command).
+        "qp_overrun_action": "applied the late command (simulated)",
         "control_period_s": period,
         "final_phase": PHASES[s.phase],
         "launch_time_s": extras["impact"]

@@ -108,6 +108,13 @@ class PlannerState:
     n_overruns: int = 0
     n_overrun_holds: int = 0
 
+    def __deepcopy__(self, memo):
+        # Drake clones an abstract state with copy.deepcopy before every update (405
+        # clones in the 3 s wall fall, 26 ms, measured); a shallow copy is enough because
+        # LmpcSystem never mutates a state in place: every update builds a new one whose
+        # changed fields are new objects (tuples and lists are rebuilt, arrays replaced).
+        return copy.copy(self)
+
 
 class LmpcSystem(LeafSystem):
     """The limb MPCs and their recombination (eq. 31-37), re-planned every ``period``.
