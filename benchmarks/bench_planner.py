@@ -1,26 +1,22 @@
-"""Benchmark of one planning step: 4 polytopes + FDQP + 4 LMPCs + recombination, before/after.
+"""Benchmark of one planning step: 4 polytopes + FDQP + 4 LMPCs + recombination.
 
-Run: ``python benchmarks/bench_planner.py [--refresh] [--pin CORE] [--repeat N]``
+Run: ``python benchmarks/bench_planner.py [--refresh] [--pin CORE] [--repeat N]
+[--forms vertex hrep] [--lmpc-mode sequential] [--json PATH]``
 
 States are recorded every 15 ms from the impact of the paper's wall fall (adaptive-mpc,
 ``benchmarks/recorded.py``); each is planned by programs warm from the previous step, as
-in the running diagram. Configurations (one planner each) are interleaved state by state,
-so that load from other processes falls on all of them alike:
-
-- ``before``: the FDQP over vertex weights (the paper's form, ~261 variables; the
-  default), LMPCs one by one;
-- ``after``: the FDQP in H-form (33 variables), LMPCs one by one (``fdqp_form: hrep``);
-- ``after+stacked``: the H-form FDQP and the four LMPCs as one stacked OSQP program.
-
-The numpy-only force map (no second OpenBLAS pool, see ``fallctl.maths.polytope.force_map``)
-is in every column: the scipy-LAPACK version no longer exists to time. Prints the median,
-p99 and max of the whole step (wall and process CPU time: the CPU time leaves out the waits
-for a core that other processes cause, not the spinning of BLAS threads) and of each stage,
-the ratio of medians to ``before`` and the steps over the 15 ms period. Not a test: timings
-on a shared machine are noisy.
+in the running diagram. One planner per FDQP form (``vertex``: the paper's vertex
+weights, the default; ``hrep``: the facets), interleaved state by state, so that load
+from other processes falls on both alike. The script uses only the planner's public API,
+so ``benchmarks/run_all.py`` runs it on an older tree too (``PYTHONPATH``) for the
+"before" column. Prints the median, p99 and max of the whole step (wall and process CPU
+time: the CPU time leaves out the waits for a core that other processes cause) and of
+each stage, and the steps over the 15 ms period; ``--json`` writes every time [s]. Not a
+test: timings on a shared machine are noisy.
 """
 
 import argparse
+import json
 import os
 import time
 
@@ -32,21 +28,16 @@ from fallctl.model.spec import LIMB_NAMES
 from fallctl.plant.model_info import load_robot_plant
 from fallctl.plant.scene import make_robot_index
 
-CONFIGS = {
-    "before": PlannerConfig(fdqp_form="vertex"),
-    "after": PlannerConfig(fdqp_form="hrep"),
-    "after+stacked": PlannerConfig(fdqp_form="hrep", lmpc_mode="stacked"),
-}
 STAGES = ("polytopes", "fdqp", "lmpc", "recombine")
+ROWS = ("total", "cpu", *STAGES)
+ROW_NAMES = {"total": "whole step", "cpu": "  (CPU time)"}
 PERIOD = 0.015  # [s]
 
 
-def run(data, robot, repeat):
-    """Per configuration: whole-step times, stage times, failures, k at the first state."""
-    planners = {name: ReducedModelPlanner(robot, cfg) for name, cfg in CONFIGS.items()}
-    out = {
-        name: {"total": [], "cpu": [], "fails": 0, **{k: [] for k in STAGES}} for name in CONFIGS
-    }
+def run(data, robot, configs: dict, repeat: int) -> dict:
+    """Per configuration: {row: [s]} and the number of failed steps."""
+    planners = {name: ReducedModelPlanner(robot, cfg) for name, cfg in configs.items()}
+    out = {name: {"fails": 0, **{k: [] for k in ROWS}} for name in configs}
     for _ in range(repeat):
         for snap, active in data["snapshots"]:
             limbs = [c for c, a in zip(LIMB_NAMES, active, strict=True) if a > 0.5]
@@ -63,44 +54,51 @@ def run(data, robot, repeat):
     return out
 
 
+def stats_ms(times_s) -> tuple[float, float, float]:
+    """(median, p99, max) [ms] of times [s]."""
+    v = np.asarray(times_s) * 1e3
+    return float(np.median(v)), float(np.percentile(v, 99)), float(v.max())
+
+
+def print_table(out: dict) -> None:
+    """One column per configuration: median / p99 / max [ms] of each row."""
+    names = list(out)
+    print(f"{'[ms]':<14}" + "".join(f"{n + ' median / p99 / max':>30}" for n in names))
+    for k in ROWS:
+        cells = "".join("{:10.2f} /{:7.2f} /{:7.1f}  ".format(*stats_ms(out[n][k])) for n in names)
+        print(f"{ROW_NAMES.get(k, k):<14}{cells}")
+    over = "".join(f"{int(np.sum(np.asarray(out[n]['total']) > PERIOD)):>30}" for n in names)
+    print(f"{'over 15 ms':<14}{over}")
+    print(f"{'failed steps':<14}" + "".join(f"{out[n]['fails']:>30}" for n in names))
+
+
 def main():
     parser = argparse.ArgumentParser()
     parser.add_argument("--refresh", action="store_true", help="re-record the states")
     parser.add_argument("--pin", type=int, default=None, help="pin to this core")
     parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument("--forms", nargs="+", default=["vertex", "hrep"])
+    parser.add_argument("--lmpc-mode", default="sequential")
+    parser.add_argument("--json", default=None, help="write every time [s] there")
     args = parser.parse_args()
     if args.pin is not None:
         os.sched_setaffinity(0, {args.pin})
     data = load(refresh=args.refresh)
     robot = make_robot_index(load_robot_plant())
-    out = run(data, robot, args.repeat)
-    n = len(out["before"]["total"])
+    configs = {form: PlannerConfig(fdqp_form=form, lmpc_mode=args.lmpc_mode) for form in args.forms}
+    out = run(data, robot, configs, args.repeat)
+    n = len(next(iter(out.values()))["total"])
     print(
         f"planning step on {len(data['snapshots'])} recorded states x {args.repeat} = {n} "
-        f"steps per configuration ({f'core {args.pin}' if args.pin is not None else 'unpinned'}"
-        f", load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)"
+        f"steps per FDQP form, LMPC {args.lmpc_mode} "
+        f"({f'core {args.pin}' if args.pin is not None else 'unpinned'}, load average "
+        f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)"
     )
     print("target: whole step median <= 2 ms, p99 <= 5 ms, never > 15 ms")
-    header = f"{'':<14}" + "".join(f"{name:>28}" for name in CONFIGS)
-    print(header)
-    print(f"{'[ms]':<14}" + f"{'median / p99 / max  (x)':>28}" * len(CONFIGS))
-    rows = ("total", "cpu", *STAGES)
-    base = {k: np.median(out["before"][k]) for k in rows}
-    names = {"total": "whole step", "cpu": "  (CPU time)"}
-    for k in rows:
-        row = f"{names.get(k, k):<14}"
-        for name in CONFIGS:
-            v = np.asarray(out[name][k]) * 1e3
-            ratio = np.median(v) / (base[k] * 1e3) if base[k] > 0 else float("nan")
-            row += (
-                f"{np.median(v):8.2f} /{np.percentile(v, 99):6.2f} /{v.max():6.1f} ({ratio:4.2f})"
-            )
-        print(row)
-    print(
-        f"{'over 15 ms':<14}"
-        + "".join(f"{int(np.sum(np.asarray(out[n]['total']) > PERIOD)):>28}" for n in CONFIGS)
-    )
-    print(f"{'failed steps':<14}" + "".join(f"{out[n]['fails']:>28}" for n in CONFIGS))
+    print_table(out)
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(out, f)
 
 
 if __name__ == "__main__":

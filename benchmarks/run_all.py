@@ -1,30 +1,35 @@
 """Issue 13's table, before and after, in one run: ``python benchmarks/run_all.py``.
 
 Options: ``--before REV`` (git revision of the "before" column, default ``main``),
-``--repeat N`` (closed-loop runs per controller and tree, default 3), ``--quick`` (skip
-the component benchmarks, print the WBQP and closed-loop rows only).
+``--repeat N`` (closed-loop runs per controller and tree, default 3), ``--rounds N`` and
+``--planner-repeat N`` (planner rounds per tree, passes over the recorded states per
+round), ``--no-components`` (skip the component benchmarks), ``--quick`` (the WBQP and
+closed-loop rows only).
 
 The before tree is ``git archive REV`` in a temporary folder, its ``diagrams/`` linked
 as ``fallctl/diagrams`` and imported through PYTHONPATH. Each row is measured on both
-trees in the same run (the WBQP ticks alternately, the closed-loop falls alternately),
-so the ratios share the machine's load; absolute times on a shared 2-core machine are
-noisy. The component benchmarks run after the table, as before (a few minutes).
+trees in the same run (this tree's ``bench_planner.py`` on each tree, round by round;
+the WBQP ticks alternately; the closed-loop falls alternately), so the ratios share the
+machine's load; absolute times on a shared 2-core machine are noisy. The component
+benchmarks run after the table (a few minutes).
 """
 
 import argparse
-import re
+import json
 import shutil
 import subprocess
 import sys
 import tempfile
 from pathlib import Path
 
+import numpy as np
+
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 COMPONENTS = ("bench_polytope.py", "bench_fdqp.py", "bench_lmpc.py")
-PLANNER_ROW = re.compile(
-    r"^(whole step|polytopes|fdqp|lmpc)\s+median\s+([\d.]+) ms\s+p99\s+([\d.]+) ms"
-)
+FORMS = ("vertex", "hrep")
+STAGES = ("polytopes", "fdqp", "lmpc", "recombine")
+PERIOD_S = 0.015
 
 
 def before_tree(rev: str) -> Path:
@@ -57,14 +62,47 @@ def run(script: Path, *args, src: Path | None = None) -> str:
     return out.stdout
 
 
-def planner_rows(text: str) -> dict:
-    """{row: (median ms, p99 ms)} from bench_planner.py's output."""
-    rows = {}
-    for line in text.splitlines():
-        m = PLANNER_ROW.match(line.strip())
-        if m:
-            rows[m.group(1)] = (float(m.group(2)), float(m.group(3)))
-    return rows
+def planner_times(old: Path, rounds: int, repeat: int) -> dict:
+    """{tree: {form: {row: [s]}}}: this tree's bench_planner.py on both trees, alternating.
+
+    Each round runs the script once per tree (``--repeat`` passes over the recorded
+    states, both FDQP forms interleaved state by state); the rounds alternate the trees so
+    that the machine's load falls on both alike.
+    """
+    out = {"before": {}, "after": {}}
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in range(rounds):
+            for tree, src in (("before", old), ("after", None)):
+                path = Path(tmp) / f"{tree}{i}.json"
+                args = ("--repeat", str(repeat), "--json", str(path))
+                run(HERE / "bench_planner.py", *args, src=src)
+                for form, rows in json.loads(path.read_text()).items():
+                    acc = out[tree].setdefault(form, {})
+                    for row, values in rows.items():
+                        if isinstance(values, list):
+                            acc.setdefault(row, []).extend(values)
+    return out
+
+
+def print_planner(times: dict) -> None:
+    """Issue 13's planning rows: before / after median, p99, max [ms] and the ratios."""
+    header = f"{'before median/p99/max':>24}{'after median/p99/max':>24}"
+    print(f"{'[ms]':<22}{header}  ratio (median, p99)")
+    for form in FORMS:
+        print(f"-- fdqp_form {form}")
+        for row in ("total", *STAGES):
+            b = np.asarray(times["before"][form][row]) * 1e3
+            a = np.asarray(times["after"][form][row]) * 1e3
+            cells = [(np.median(v), np.percentile(v, 99), v.max()) for v in (b, a)]
+            name = "whole step" if row == "total" else f"  {row}"
+            print(
+                f"{name:<22}"
+                + "".join(f"{m:9.2f} /{p:6.2f} /{x:6.1f}" for m, p, x in cells)
+                + f"   {cells[1][0] / cells[0][0]:5.2f} {cells[1][1] / cells[0][1]:5.2f}"
+            )
+        over = [int(np.sum(np.asarray(times[t][form]["total"]) > PERIOD_S)) for t in times]
+        n = len(times["after"][form]["total"])
+        print(f"{'  steps over 15 ms':<22}{over[0]:>24}{over[1]:>24}   of {n}")
 
 
 def main():
@@ -72,28 +110,20 @@ def main():
     parser.add_argument("--before", default="main")
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--no-components", action="store_true")
+    parser.add_argument("--rounds", type=int, default=3, help="planner rounds per tree")
+    parser.add_argument("--planner-repeat", type=int, default=2, help="passes per round")
     args = parser.parse_args()
     old = before_tree(args.before)
     print(f"before: {args.before} (in {old}); after: {ROOT}\n")
     if not args.quick:
-        planner = {
-            "before": planner_rows(run(old / "benchmarks" / "bench_planner.py", src=old)),
-            "after": planner_rows(run(HERE / "bench_planner.py")),
-        }
-        print("=== planning step (bench_planner.py, each tree its own script)")
-        print(f"{'':<12}{'before median / p99':>22}{'after median / p99':>22}{'ratio':>8}")
-        for row in ("whole step", "polytopes", "fdqp", "lmpc"):
-            b, a = planner["before"].get(row), planner["after"].get(row)
-            if b and a:
-                print(
-                    f"{row:<12}{b[0]:10.2f} /{b[1]:8.2f} ms{a[0]:10.2f} /{a[1]:8.2f} ms"
-                    f"{a[0] / b[0]:8.2f}"
-                )
+        print(f"=== planning step (bench_planner.py on both trees, {args.rounds} rounds)")
+        print_planner(planner_times(old, args.rounds, args.planner_repeat))
     print("\n=== whole-body QP tick (bench_wbqp.py --before)")
     print(run(HERE / "bench_wbqp.py", "--before", str(old)))
     print("=== closed loop (bench_closed_loop.py --before)")
     print(run(HERE / "bench_closed_loop.py", "--before", str(old), "--repeat", str(args.repeat)))
-    if not args.quick:
+    if not (args.quick or args.no_components):
         for script in COMPONENTS:
             print(f"\n=== {script} (after)", flush=True)
             print(run(HERE / script))
