@@ -24,18 +24,18 @@ def _terms(wall_impact):
 
 
 def test_stacked_force_maps_match_each_limb_alone(wall_impact):
-    """Arms (7 joints) and legs (6, padded to 7) stacked: the same eq. 9 to rounding."""
+    """Arms (7 joints) and legs (6) in two stacks: the same bits as eq. 9 limb by limb."""
     terms = _terms(wall_impact)
-    assert len({t[0].shape[0] for t in terms.values()}) == 2  # the padding is exercised
+    assert len({t[0].shape[0] for t in terms.values()}) == 2  # two stacks
     stacked = limb_force_maps(terms)
     for c, (H_c, J_c, Jdot_v_c, c_c) in terms.items():
         alone = limb_force_map(c, H_c, J_c, Jdot_v_c, c_c)
         got = stacked[c]
         assert got.C_c.shape == alone.C_c.shape == J_c.shape
-        np.testing.assert_allclose(got.C_c, alone.C_c, rtol=0, atol=1e-12 * np.abs(alone.C_c).max())
-        np.testing.assert_allclose(got.d_c, alone.d_c, rtol=0, atol=1e-12 * np.abs(alone.d_c).max())
-        np.testing.assert_allclose(got.Lambda_c, alone.Lambda_c, rtol=1e-12)
-        assert got.J_c_condition == pytest.approx(alone.J_c_condition, rel=1e-12)
+        np.testing.assert_array_equal(got.C_c, alone.C_c)
+        np.testing.assert_array_equal(got.d_c, alone.d_c)
+        np.testing.assert_array_equal(got.Lambda_c, alone.Lambda_c)
+        assert got.J_c_condition == alone.J_c_condition
         # Eq. 9's defining identity, independently of either computation: at zero torque
         # and the limb's acceleration from eq. 7, eq. 8 holds.
         F = got.d_c
@@ -58,9 +58,7 @@ def test_stacked_force_maps_keep_errors_per_limb(wall_impact):
     assert isinstance(out["rh"], NonFiniteInputError) and "'rh'" in str(out["rh"])
     assert isinstance(out["rf"], SingularLimbError) and out["rf"].limb == "rf"
     alone = limb_force_map("lh", *terms["lh"])
-    np.testing.assert_allclose(
-        out["lh"].C_c, alone.C_c, rtol=0, atol=1e-12 * np.abs(alone.C_c).max()
-    )
+    np.testing.assert_array_equal(out["lh"].C_c, alone.C_c)
 
 
 def test_cached_pyramid_is_eq_12_and_still_checks_its_inputs():
@@ -84,7 +82,7 @@ def test_cached_pyramid_is_eq_12_and_still_checks_its_inputs():
 
 def test_planner_polytopes_match_the_per_limb_reference(wall_impact):
     """The planner's stage (stacked maps, cached pyramids) against the per-limb path
-    (limb_polytope with its own map and a fresh pyramid): the same facets and vertices;
+    (limb_polytope with its own map and a fresh pyramid): the same bits;
     and against cdd's zonotope (the paper's path): each inside the other's facets, to the
     merge of parallel generators (Hausdorff <= PARALLEL_TOL sum |g_k|)."""
     robot, snap, surfaces = wall_impact
@@ -101,9 +99,9 @@ def test_planner_polytopes_match_the_per_limb_reference(wall_impact):
         got = step.polytopes[c]
         scale = np.abs(ref.h_c).max()
         assert got.vertices.shape == ref.vertices.shape and got.G_c.shape == ref.G_c.shape
-        np.testing.assert_allclose(got.vertices, ref.vertices, rtol=0, atol=1e-9 * scale)
-        np.testing.assert_allclose(got.G_c, ref.G_c, rtol=0, atol=1e-9)
-        np.testing.assert_allclose(got.h_c, ref.h_c, rtol=0, atol=1e-9 * scale)
+        np.testing.assert_array_equal(got.vertices, ref.vertices)
+        np.testing.assert_array_equal(got.G_c, ref.G_c)
+        np.testing.assert_array_equal(got.h_c, ref.h_c)
         cdd = limb_polytope(*args, method="cdd", pyramids=PyramidCache())
         merge = PARALLEL_TOL * np.abs(fmap.C_c * tau).sum() + 1e-9 * scale
         assert (cdd.G_c @ got.vertices.T - cdd.h_c[:, None]).max() < merge

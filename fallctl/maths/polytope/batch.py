@@ -2,14 +2,13 @@ r"""Eq. 9 for all contacting limbs at once: one stacked numpy call per factorisa
 
 :func:`limb_force_map` makes about ten small LAPACK and numpy calls per limb; at 4 limbs
 and 7x7 blocks their fixed cost, not the flops, is the time (190 us median a limb on the
-recorded wall fall, loaded 2-core machine). :func:`limb_force_maps` makes each call once
-for the stacked limbs: limbs with fewer joints are padded to the largest count with
-decoupled unit joints (an identity block of H_c, zero columns of J_c and zero rows of
-c_c). A padded joint's column of ``Y = L^{-1} [J_c^T, c_c]`` is zero, so ``Lambda_c``,
-``d_c`` and the real columns of ``C_c`` are those of eq. 9 for the limb alone (to
-rounding: the padded QR sums the same terms with one zero more), and the padded columns
-of C_c are zero and dropped. A test checks the stacked maps against the per-limb
-:func:`limb_force_map`.
+recorded wall fall, loaded 2-core machine). :func:`limb_force_maps` stacks the limbs with
+the same number of joints (the two arms, the two legs) and makes each factorisation once
+per stack: numpy's stacked LAPACK calls run the same routine on each matrix, so the maps
+are the same bits as :func:`limb_force_map`'s (a test checks it on the wall impact).
+Padding the legs to the arms' 7 joints with decoupled unit joints (one stack of 4) was
+exact in theory but not in bits (1e-15 relative), and OSQP's warm starts carried that to
+a 3 ms later time to rest on the paper's fall: it was dropped.
 
 Errors stay per limb: a limb whose inputs are bad, whose H_c is not positive definite or
 whose J_c is too ill-conditioned gets its :class:`~fallctl.errors.FallctlError` (the one
@@ -61,51 +60,45 @@ def limb_force_maps(
 
 
 def _stacked_maps(checked: dict, max_condition: float) -> dict:
-    """The maps of validated limb terms; per-limb errors as values."""
-    limbs = list(checked)
-    sizes = [checked[c][0].shape[0] for c in limbs]
-    n = max(sizes)
-    b = len(limbs)
-    H = np.tile(np.eye(n), (b, 1, 1))
-    JT_c = np.zeros((b, n, 4))  # [J_c^T, c_c] per limb, padded rows zero
-    Jdot_v = np.empty((b, 3))
-    for i, c in enumerate(limbs):
-        H_c, J_c, Jdot_v_c, c_c = checked[c]
-        m = sizes[i]
-        H[i, :m, :m] = 0.5 * (H_c + H_c.T)
-        JT_c[i, :m, :3], JT_c[i, :m, 3] = J_c.T, c_c
-        Jdot_v[i] = Jdot_v_c
+    """The maps of validated limb terms, limbs of one joint count stacked; errors as values."""
+    groups: dict[int, list[str]] = {}
+    for c, args in checked.items():
+        groups.setdefault(args[0].shape[0], []).append(c)
+    out = {}
+    for limbs in groups.values():
+        out.update(_same_size_maps(limbs, [checked[c] for c in limbs], max_condition))
+    return out
+
+
+def _same_size_maps(limbs: list[str], terms: list, max_condition: float) -> dict:
+    """:func:`limb_force_map`'s steps, each one stacked call over limbs of equal n."""
+    H = np.stack([0.5 * (H_c + H_c.T) for H_c, _, _, _ in terms])
     try:
         L = np.linalg.cholesky(H)
-    except np.linalg.LinAlgError:  # one limb's H_c is not positive definite: name it
-        return _one_by_one(checked, max_condition)
-    sv = np.linalg.svd(JT_c[:, :, :3], compute_uv=False)
-    condition = np.full(b, np.inf)
-    full_rank = sv[:, -1] > 0.0
-    condition[full_rank] = sv[full_rank, 0] / sv[full_rank, -1]
-    Y = np.linalg.solve(L, JT_c)
+    except np.linalg.LinAlgError:  # a limb's H_c is not positive definite: name it
+        return _one_by_one(dict(zip(limbs, terms, strict=True)), max_condition)
+    J = np.stack([J_c for _, J_c, _, _ in terms])
+    sv = np.linalg.svd(J, compute_uv=False)
+    Y = np.linalg.solve(L, np.stack([np.column_stack((t[1].T, t[3])) for t in terms]))
     Y_J = Y[:, :, :3]
     R = np.linalg.qr(Y_J, mode="r")
-    JHinv = np.linalg.solve(np.swapaxes(L, 1, 2), Y_J)  # (J H^-1)^T
-    bias = np.einsum("bij,bi->bj", Y_J, Y[:, :, 3]) - Jdot_v
-    rhs = np.concatenate(
-        (np.tile(np.eye(3), (b, 1, 1)), -np.swapaxes(JHinv, 1, 2), bias[:, :, None]), axis=2
-    )
-    R_T = np.swapaxes(R, 1, 2)
-    sol = np.linalg.solve(R, np.linalg.solve(R_T, rhs))  # Lambda rhs
+    JHinv = np.swapaxes(np.linalg.solve(np.swapaxes(L, 1, 2), Y_J), 1, 2)  # J H^-1
     out = {}
+    n = H.shape[1]
     for i, c in enumerate(limbs):
-        cond = float(condition[i])
-        if not cond <= max_condition:
-            out[c] = SingularLimbError(c, cond, max_condition)
+        condition = float(sv[i, 0] / sv[i, -1]) if sv[i, -1] > 0.0 else float("inf")
+        if not condition <= max_condition:
+            out[c] = SingularLimbError(c, condition, max_condition)
             continue
-        m, s = sizes[i], sol[i]
+        # The last steps per limb: 3x3 solves, and the same products as limb_force_map's.
+        rhs = np.column_stack((np.eye(3), -JHinv[i], Y_J[i].T @ Y[i, :, 3] - terms[i][2]))
+        sol = np.linalg.solve(R[i], np.linalg.solve(R[i].T, rhs))  # Lambda rhs
         out[c] = LimbForceMap(
             limb=c,
-            Lambda_c=0.5 * (s[:, :3] + s[:, :3].T),
-            C_c=s[:, 3 : 3 + m].copy(),
-            d_c=s[:, 3 + n].copy(),
-            J_c_condition=cond,
+            Lambda_c=0.5 * (sol[:, :3] + sol[:, :3].T),
+            C_c=sol[:, 3 : 3 + n],
+            d_c=sol[:, 3 + n],
+            J_c_condition=condition,
         )
     return out
 
