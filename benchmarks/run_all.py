@@ -119,6 +119,8 @@ def main():
     if not args.quick:
         print(f"=== planning step (bench_planner.py on both trees, {args.rounds} rounds)")
         print_planner(planner_times(old, args.rounds, args.planner_repeat))
+        print("\n=== polytope stage, main's per-limb path vs this tree's, one process")
+        print(run(HERE / "bench_polytope_stage.py"))
     print("\n=== whole-body QP tick (bench_wbqp.py --before)")
     print(run(HERE / "bench_wbqp.py", "--before", str(old)))
     print("=== closed loop (bench_closed_loop.py --before)")
