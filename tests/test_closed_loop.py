@@ -102,6 +102,9 @@ def test_summary_reports_the_controller_figures(mpc_fall):
         "peak_damping_Nms_per_rad",
         "qp_solve_time_median_ms",
         "qp_ticks_over_period",
+        "qp_overrun_action",
+        "planner_steps_over_period",
+        "planner_overrun_action",
     ):
         assert key in s
     # Deadline accounting: a tick (snapshot to command) contains its solve.
