@@ -1,11 +1,14 @@
 """The gain-adaptive whole-body QP (eq. 1) at recorded states of the wall fall."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 
 from fallctl.maths.wbqp.qp import ContactPoint, Tasks, WholeBodyQP
+from fallctl.maths.wbqp.servo_bound import interval_torque_bound
 from fallctl.model.hrp4_class import ROBOT
 from fallctl.model.spec import LIMB_NAMES
 from fallctl.plant.model_info import load_robot_plant
@@ -74,6 +77,13 @@ def test_constraints_hold_at_the_solution(setup, adaptive):
         np.testing.assert_allclose(r.tau[S], pd[S], atol=1e-6)
         assert np.all(r.K[S] <= qp.K_max + 1e-6) and np.all(r.B[S] <= qp.B_max + 1e-6)
         assert np.all(r.K[~S] == 0) and np.all(r.B[~S] == 0)
+        # ... and within them over the servo interval too, for the velocity band.
+        cfg = qp.config
+        bound = interval_torque_bound(
+            r.K[S], r.B[S], (q_ref - q)[S], v[S], cfg.control_dt, cfg.servo_velocity_jump
+        )
+        assert np.all(bound <= tau_max[S] * (1 + 1e-9))
+        assert (bound / tau_max[S]).max() > 0.99  # and some joint uses it
     else:
         assert np.all(r.K == 0) and np.all(r.B == 0)
 
@@ -125,13 +135,19 @@ def test_standing_standard_qp_holds_the_weight(setup):
 def test_gain_minimisation_alone_gives_zero_gains(setup):
     """With only the gain term (the paper's impact phase) and no contact to keep, nothing
     asks for torque; with the contacts, the gains the sticking task needs appear."""
-    robot, snap, qp, points, _, _ = setup
+    robot, snap, qp, points, _, compliant = setup
+    H_diag = np.diag(snap.H)[robot.v_index]
     q, v = robot.joint_positions(snap.q), robot.joint_velocities(snap.v)
     only_gains = Tasks(w_qddot=0.0)
     r = qp.solve(snap.H, snap.c, q, v, [], only_gains, adaptive=True, q_gain_ref=q)
     assert r.success
     assert r.K.max() < 1e-3 * qp.K_max.max() and r.B.max() < 1e-3 * qp.B_max.max()
-    r = qp.solve(snap.H, snap.c, q, v, points, only_gains, adaptive=True, q_gain_ref=q)
+    # At impact the error is zero and the joints move: only damping can act. The interval
+    # rows couple k to b (K moves the torque by K qdot s within the interval), and at the
+    # default tolerance OSQP left K at up to 6 % of K_max there, on a flat cost: the
+    # optimum, at a tight tolerance, has none.
+    tight = dataclasses.replace(qp.config, eps_abs=1e-7, eps_rel=1e-7, max_iter=100000)
+    qp_tight = WholeBodyQP(qp.nv, qp.joint_v_index, qp.tau_max, compliant, H_diag, 10, tight)
+    r = qp_tight.solve(snap.H, snap.c, q, v, points, only_gains, adaptive=True, q_gain_ref=q)
     assert r.success and r.B.max() > 1.0
-    # At impact the error is zero and the joints move: only damping can act.
     assert r.K.max() < 1e-3 * qp.K_max.max()

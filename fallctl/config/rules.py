@@ -18,6 +18,7 @@ from fallctl.errors import ScenarioError
 DERIVED_KEYS = {
     "lmpc.T": "mpc_period_s",
     "wbqp.servo_dt": "plant.time_step_s",
+    "wbqp.control_dt": "control_period_s",
     "planner.v_stop": "rest_speed_mps",
     "planner.fdqp": "fdqp",
     "planner.lmpc": "lmpc",
@@ -48,7 +49,12 @@ POSITIVE_KEYS = (
     "pd.low_saturation_error_rad",
 )
 # Keys whose value must be >= 0.
-NON_NEGATIVE_KEYS = ("push.force_N", "push.start_s", "contact.dissipation_s_per_m")
+NON_NEGATIVE_KEYS = (
+    "push.force_N",
+    "push.start_s",
+    "contact.dissipation_s_per_m",
+    "wbqp.servo_velocity_jump",
+)
 VECTOR_KEYS = ("push.direction", "push.point_m")
 PERIOD_KEYS = ("control_period_s", "mpc_period_s")
 CONTACT_APPROXIMATIONS = ("sap", "lagged", "similar", "tamsi")

@@ -124,7 +124,8 @@ class Scenario:
     duration_s : float
         Simulated time [s].
     control_period_s : float
-        Period [s] of the whole-body controller and the impact detector (paper: 5 ms).
+        Period [s] of the whole-body controller and the impact detector (paper: 5 ms),
+        the time its servo gains are held: the one source of ``WbqpConfig.control_dt``.
     mpc_period_s : float
         Period [s] of the planner, and the LMPC's sampling period T (paper: T = 15 ms):
         the one source of ``LmpcConfig.T``.
@@ -166,8 +167,10 @@ class Scenario:
         return dataclasses.replace(self.lmpc, T=self.mpc_period_s)
 
     def wbqp_config(self) -> WbqpConfig:
-        """The whole-body QP's settings, its servo period the plant step."""
-        return dataclasses.replace(self.wbqp, servo_dt=self.plant.time_step_s)
+        """The whole-body QP's settings: servo period = plant step, hold = control period."""
+        return dataclasses.replace(
+            self.wbqp, servo_dt=self.plant.time_step_s, control_dt=self.control_period_s
+        )
 
     def planner_config(self) -> PlannerConfig:
         """The planning chain's settings, holding this scenario's FDQP and LMPC settings."""

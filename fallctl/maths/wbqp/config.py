@@ -17,11 +17,16 @@ class WbqpConfig:
     accelerations; ``contact_damping`` [1/s] is k_v. ``stiffness_max_over_tau`` [1/rad] and
     ``damping_max_over_tau`` [s/rad] set K_max = tau_max * stiffness_max_over_tau and
     B_max = tau_max * damping_max_over_tau, B_max also capped at ``servo_damping_cap``
-    H_ii / ``servo_dt`` so that the explicit 1 ms servo stays stable. The QP bounds
-    K e - B qdot at its 5 ms tick, but the servo applies the law at 1 ms while qdot
-    changes: with B_max = 5 tau_max s/rad the commanded torque of the wrists overshot
-    their limits 3-17 times between ticks; 1 s/rad (the damping that saturates at
-    1 rad/s) kept every wall fall within 1.6 times (scenarios/, 3 s runs); ``qddot_max``
+    H_ii / ``servo_dt`` so that the explicit 1 ms servo stays stable. The servo applies
+    the law at 1 ms with the gains held for ``control_dt`` [s] (the control period)
+    while q and qdot move: with B_max = 5 tau_max s/rad and the bound at the tick only,
+    the commanded torque of the wrists overshot their limits 3-17 times between ticks.
+    The QP therefore bounds K e - B qdot over the whole interval (``servo_bound``),
+    for any joint velocity within ``servo_velocity_jump`` [rad/s] of the tick's: the
+    default 2.5 rad/s is qddot_max x control_dt (every acceleration the QP may choose)
+    and the largest wrist velocity jump measured in the 5 ms after a hand impact
+    (scenarios/friction_1.0: -0.05 to 2.5 rad/s); 0 keeps only the tick's bound and that
+    on the end of the interval with q extrapolated at constant qdot; ``qddot_max``
     [rad/s^2] bounds joint accelerations, ``force_max`` [N] each generator weight.
     ``eps_abs``, ``eps_rel``: OSQP tolerances (scaled units). Replaying the 400 ticks of a
     wall fall, 1e-3 left the objective within 1e-5 (median) and 1e-3 (worst) of
@@ -57,6 +62,8 @@ class WbqpConfig:
     damping_max_over_tau: float = 1.0
     servo_damping_cap: float = 0.9
     servo_dt: float = 0.001
+    control_dt: float = 0.005
+    servo_velocity_jump: float = 2.5
     qddot_max: float = 500.0
     force_max: float = 5000.0
     eps_abs: float = 1e-3

@@ -13,8 +13,9 @@ _INF = np.inf
 class WbqpProgram:
     """One MathematicalProgram of the whole-body QP over x (``VariableLayout``).
 
-    Rows: in adaptive mode the compliant torques (|alpha k - beta b| <= 1), the variables'
-    box, and with ``accel_rows`` the joint accelerations (A_x x + a_0 within bounds).
+    Rows: in adaptive mode the compliant torques over the servo interval (4 rows per
+    joint, A [k; b] <= 1: ``servo_bound``), the variables' box, and with ``accel_rows``
+    the joint accelerations (A_x x + a_0 within bounds).
     """
 
     def __init__(self, layout: VariableLayout, n_joints: int, accel_rows: bool):
@@ -32,7 +33,10 @@ class WbqpProgram:
             n_gain = layout.n_gain
             gains = np.concatenate([x[layout.i_k], x[layout.i_b]])
             self.torque = prog.AddLinearConstraint(
-                np.zeros((n_gain, 2 * n_gain)), -np.ones(n_gain), np.ones(n_gain), gains
+                np.zeros((4 * n_gain, 2 * n_gain)),
+                np.full(4 * n_gain, -_INF),
+                np.ones(4 * n_gain),
+                gains,
             )
         self.lb = np.zeros(nx)
         self.ub = np.zeros(nx)
@@ -56,9 +60,7 @@ class WbqpProgram:
             )
         if tick.scaling is not None:
             self.torque.evaluator().UpdateCoefficients(
-                np.hstack([np.diag(tick.scaling.alpha), -np.diag(tick.scaling.beta)]),
-                -np.ones(layout.n_gain),
-                np.ones(layout.n_gain),
+                tick.torque_rows, np.full(4 * layout.n_gain, -_INF), np.ones(4 * layout.n_gain)
             )
         lb, ub = self.lb, self.ub
         lb[:] = 0.0

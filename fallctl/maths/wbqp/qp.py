@@ -72,6 +72,7 @@ from fallctl.maths.wbqp.steps import (
     add_regularisation,
     clipped_solution,
     eliminate_dynamics,
+    gain_rows,
     gain_scaling,
     generalized_force_map,
     quadratic_cost,
@@ -264,7 +265,14 @@ class WholeBodyQP:
             ok, xs, status, reason, more = self._solve_program(with_rows, tick, qddot_bounds)
             elapsed += more
         qddot, tau, K, B = clipped_solution(
-            xs, layout, tick, self.tau_max, self.K_max, self.B_max, self.joint_v_index
+            xs,
+            layout,
+            tick,
+            self.tau_max,
+            self.K_max,
+            self.B_max,
+            self.joint_v_index,
+            (self.config.control_dt, self.config.servo_velocity_jump),
         )
         lam = LAMBDA_SCALE * xs[layout.i_lambda]
         forces = [tick.generators[i] @ lam[4 * i : 4 * i + 4] for i in range(len(points))]
@@ -311,8 +319,20 @@ class WholeBodyQP:
         add_regularisation(
             Q, layout, tau_of_x, self.tau_max, weights, scaling, self.K_max, self.B_max
         )
+        rows = None if scaling is None else gain_rows(scaling, v_S, cfg)
         return TickTerms(
-            scaling, e_S, v_S, tau_s, tau_of_x, generators, qddot_of_x, qddot_bias, H_cholesky, Q, b
+            scaling,
+            e_S,
+            v_S,
+            tau_s,
+            tau_of_x,
+            generators,
+            qddot_of_x,
+            qddot_bias,
+            H_cholesky,
+            Q,
+            b,
+            rows,
         )
 
     def _solve_program(self, prog: WbqpProgram, tick: TickTerms, qddot_bounds):

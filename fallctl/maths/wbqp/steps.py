@@ -23,6 +23,7 @@ import numpy as np
 from scipy.linalg import lapack
 
 from fallctl.errors import WbqpInputError
+from fallctl.maths.wbqp.servo_bound import interval_rows, interval_torque_bound
 from fallctl.maths.wbqp.terms import ContactPoint, Tasks, VariableLayout
 
 LAMBDA_SCALE = 10.0  # [N] per unit of the scaled generator weights
@@ -36,13 +37,16 @@ class GainScaling:
     K = sigma_K k [N m/rad], B = sigma_B b [N m s/rad], with sigma_K = tau_max / e^ and
     sigma_B = tau_max / v^, e^ = max(|e|, e_min) [rad], v^ = max(|qdot|, v_min) [rad/s];
     then tau / tau_max = alpha k - beta b with alpha = e / e^ and beta = qdot / v^ in
-    [-1, 1]. Arrays over the compliant joints.
+    [-1, 1]. Arrays over the compliant joints; ``e_hat`` [rad] and ``v_hat`` [rad/s] are
+    e^ and v^ (the interval rows of ``servo_bound`` need them).
     """
 
     sigma_K: np.ndarray
     sigma_B: np.ndarray
     alpha: np.ndarray
     beta: np.ndarray
+    e_hat: np.ndarray
+    v_hat: np.ndarray
 
 
 def gain_scaling(e, qdot, tau_max, e_min, v_min) -> GainScaling:
@@ -53,7 +57,7 @@ def gain_scaling(e, qdot, tau_max, e_min, v_min) -> GainScaling:
     """
     e_hat = np.maximum(np.abs(e), e_min)
     v_hat = np.maximum(np.abs(qdot), v_min)
-    return GainScaling(tau_max / e_hat, tau_max / v_hat, e / e_hat, qdot / v_hat)
+    return GainScaling(tau_max / e_hat, tau_max / v_hat, e / e_hat, qdot / v_hat, e_hat, v_hat)
 
 
 def torque_scale(H_joint_diag, tau_max) -> np.ndarray:
@@ -217,19 +221,51 @@ class TickTerms:
     H_cholesky: np.ndarray
     Q: np.ndarray
     b: np.ndarray
+    torque_rows: np.ndarray | None = None
+
+
+def gain_rows(scaling: GainScaling, v_S, cfg) -> np.ndarray:
+    """The compliant joints' torque rows A [k; b] <= 1 over the coming servo interval.
+
+    ``servo_bound.interval_rows`` at this tick's scaling and velocities ``v_S`` [rad/s],
+    over ``cfg.control_dt`` [s] with the band ``cfg.servo_velocity_jump`` [rad/s]: the
+    PD law K e - B qdot within the torque limits from the tick to the next one, not only
+    at the tick (eq. 1's bound, extended).
+    """
+    return interval_rows(
+        scaling.alpha,
+        scaling.beta,
+        scaling.e_hat,
+        scaling.v_hat,
+        v_S,
+        cfg.control_dt,
+        cfg.servo_velocity_jump,
+    )
 
 
 def clipped_solution(
-    xs, layout: VariableLayout, tick: TickTerms, tau_max, K_max, B_max, joint_v_index
+    xs,
+    layout: VariableLayout,
+    tick: TickTerms,
+    tau_max,
+    K_max,
+    B_max,
+    joint_v_index,
+    servo_interval=(0.0, 0.0),
 ):
     """(qddot, tau, K, B) of the solution ``xs``, the gains and torques within bounds.
 
     ``tau_max`` [N m] over the joints, ``K_max`` [N m/rad] and ``B_max`` [N m s/rad] over
-    the compliant ones; ``joint_v_index`` the joints' velocity indices.
+    the compliant ones; ``joint_v_index`` the joints' velocity indices;
+    ``servo_interval``: (h [s], Delta_v [rad/s]) of the interval rows (``servo_bound``).
 
     OSQP meets the bounds to its tolerance; the servos apply exactly the clipped
     gains and the plant clamps the torques, so the torques and accelerations returned
-    are those of the clipped values (qddot corrected through H^-1).
+    are those of the clipped values (qddot corrected through H^-1). A compliant joint
+    whose clipped gains exceed the interval bound g (OSQP's tolerance, or a negative b
+    clipped to 0 that was cancelling K e: 4.6 % over on a wrist at the recorded wall
+    impact) has both gains scaled by tau_max / g, which meets it exactly: g is
+    positively homogeneous of degree 1 in (K, B).
     """
     K = np.zeros(len(tau_max))
     B = np.zeros(len(tau_max))
@@ -240,6 +276,10 @@ def clipped_solution(
         S = layout.compliant_joints
         K[S] = np.clip(scaling.sigma_K * xs[layout.i_k], 0.0, K_max)
         B[S] = np.clip(scaling.sigma_B * xs[layout.i_b], 0.0, B_max)
+        g = interval_torque_bound(K[S], B[S], e_S, v_S, *servo_interval)
+        shrink = np.minimum(1.0, tau_max[S] / np.maximum(g, 1e-300))
+        K[S] *= shrink
+        B[S] *= shrink
         tau[S] = K[S] * e_S - B[S] * v_S
     tau = np.clip(tau, -tau_max, tau_max)
     delta = np.zeros(len(tick.qddot_bias))
@@ -259,6 +299,7 @@ __all__ = [
     "angular_momentum_task",
     "clipped_solution",
     "eliminate_dynamics",
+    "gain_rows",
     "gain_scaling",
     "generalized_force_map",
     "quadratic_cost",

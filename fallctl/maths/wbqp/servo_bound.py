@@ -1,0 +1,110 @@
+r"""Torque limits over the servo interval: the whole-body QP's gain rows (eq. 1, extended).
+
+Eq. 1 bounds the compliant joints' PD torque K e - B edot by the torque limits at the
+QP's tick. The servos apply that law at 1 ms with K and B held for the control period
+h (5 ms) while q and qdot move, so a gain choice that respects tau_max at the tick can
+exceed it a few ms later. Measured on the 22 runs of ``scenarios/`` (adaptive-qp and
+adaptive-mpc, 3 s) with the tick-only rows: the peak commanded torque of a run was
+reached 4 ms after its tick in 6 runs, up to 2.98 tau_max (a wrist whose tick-time
+ratio was 1.26, its velocity jumping from -0.05 to 2.5 rad/s in the 5 ms after the
+hand's impact, under the K_max, B_max the QP chose at near-zero error and rate).
+
+**The bound.** Joint j, tick state (e, qdot) with e = q_ref - q, gains (K, B) held over
+s in [0, h] (v_ref = 0 and no feed-forward on the compliant joints, so tau = K e - B qdot).
+Assume that the joint's velocity stays within a band of half-width Delta_v [rad/s] around
+its tick value over the interval, |qdot(s) - qdot| <= Delta_v, whatever happens in it (an
+impact's velocity jump included). Then e(s) = e - qdot s - delta(s), |delta(s)| <=
+Delta_v s, and
+
+.. math::
+
+    |\tau(s)| \le g(s) = |K (e - \dot q s) - B \dot q| + K \Delta_v s + B \Delta_v .
+
+g is convex in s (|affine| + affine), so its maximum over [0, h] is at s = 0 or s = h, and
+the two linear conditions
+
+.. math::
+
+    |K e - B \dot q| + B \Delta_v \le \tau_{max}, \qquad
+    |K (e - \dot q h) - B \dot q| + K \Delta_v h + B \Delta_v \le \tau_{max}
+
+guarantee |tau(s)| <= tau_max over the whole interval (every 1 ms servo sample of it
+included). With the gains scaled as in ``steps.gain_scaling`` (K = tau_max / e^ k,
+B = tau_max / v^ b), alpha = e / e^, beta = qdot / v^ and alpha_h = (e - qdot h) / e^,
+each is two rows of A [k; b] <= 1:
+
+.. math::
+
+    \pm(\alpha k - \beta b) + m_b b \le 1, \quad
+    \pm(\alpha_h k - \beta b) + m_k k + m_b b \le 1, \quad
+    m_b = \Delta_v / \hat v, \; m_k = \Delta_v h / \hat e .
+
+k = b = 0 meets every row, so the program stays feasible. With Delta_v = 0 the rows are
+the paper's bound at the tick plus the same bound on the linear prediction of q at the
+interval's end; with Delta_v > 0, B <= tau_max / (|qdot| + Delta_v) when K = 0: the
+damping ceiling of an expected velocity jump. The program stays linear: the QP's own
+qddot is not in the rows (K qddot and B qddot would be bilinear); it is covered by the
+band when |qddot| h <= Delta_v, which the default Delta_v = qddot_max h = 500 rad/s^2 x
+5 ms = 2.5 rad/s makes true for every acceleration the QP itself may choose.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def interval_rows(alpha, beta, e_hat, v_hat, qdot, h: float, delta_v: float) -> np.ndarray:
+    """The rows A (4m, 2m) of A [k; b] <= 1 that keep the PD law within limits over [0, h].
+
+    Parameters
+    ----------
+    alpha, beta : array_like
+        (m,) e / e^ and qdot / v^ of the compliant joints (``steps.GainScaling``) [1].
+    e_hat, v_hat : array_like
+        (m,) the gains' scale errors e^ [rad] and rates v^ [rad/s].
+    qdot : array_like
+        (m,) the joints' velocities at the tick [rad/s].
+    h : float
+        The interval over which the gains are held, the control period [s].
+    delta_v : float
+        Half-width of the velocity band the bound tolerates over the interval [rad/s].
+
+    Returns
+    -------
+    numpy.ndarray
+        Rows in blocks of m: +(tick), -(tick), +(end), -(end), over [k (m), b (m)].
+    """
+    alpha, beta = np.asarray(alpha, float), np.asarray(beta, float)
+    m_b = delta_v / np.asarray(v_hat, float)
+    m_k = delta_v * h / np.asarray(e_hat, float)
+    alpha_h = alpha - np.asarray(qdot, float) * h / np.asarray(e_hat, float)
+    m = len(alpha)
+    A = np.zeros((4 * m, 2 * m))
+    rows = np.arange(m)
+    for block, (a_k, a_b) in enumerate(
+        (
+            (alpha, -beta + m_b),
+            (-alpha, beta + m_b),
+            (alpha_h + m_k, -beta + m_b),
+            (-alpha_h + m_k, beta + m_b),
+        )
+    ):
+        A[block * m + rows, rows] = a_k
+        A[block * m + rows, m + rows] = a_b
+    return A
+
+
+def interval_torque_bound(K, B, e, qdot, h: float, delta_v: float) -> np.ndarray:
+    """The largest of g(s) over s in [0, h], the bound on |K e(s) - B qdot(s)| [N m] (module doc).
+
+    ``K`` [N m/rad], ``B`` [N m s/rad], ``e`` [rad], ``qdot`` [rad/s] at the tick, arrays
+    of one shape; ``h`` [s]; ``delta_v`` [rad/s]. The largest torque the PD law can
+    command over the interval for any velocity within the band.
+    """
+    K, B, e, qdot = (np.asarray(a, float) for a in (K, B, e, qdot))
+    at_tick = np.abs(K * e - B * qdot) + B * delta_v
+    at_end = np.abs(K * (e - qdot * h) - B * qdot) + K * delta_v * h + B * delta_v
+    return np.maximum(at_tick, at_end)
+
+
+__all__ = ["interval_rows", "interval_torque_bound"]
