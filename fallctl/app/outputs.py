@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fallctl.app.gain_plots import applied_gain_peaks, write_gain_figures
 from fallctl.app.metrics import LogDict, compute_metrics
 from fallctl.model.spec import LIMB_NAMES
 
@@ -29,7 +30,9 @@ def summarize(
 
     The figures a comparison also reports (impact, rest, peak forces and torque ratio,
     final speed, strikes, angular momentum and trunk rotation) are those of
-    :func:`~fallctl.app.metrics.compute_metrics`, computed once there; ``tau_max``
+    :func:`~fallctl.app.metrics.compute_metrics`, computed once there; the peak applied
+    stiffness and damping per joint those of the servo command
+    (:func:`~fallctl.app.gain_plots.applied_gain_peaks`); ``tau_max``
     [N m], ``q_index`` and ``joint_names`` are the table's, in its
     joint order, ``rest_speed_mps`` [m/s] the scenario's rest speed.
     """
@@ -67,6 +70,7 @@ def summarize(
         "final_angular_momentum_Nms": m.angular.final_Nms,
         "final_angular_momentum": m.angular.final,
         "trunk_rotation_rad": m.angular.trunk_rotation_rad,
+        **applied_gain_peaks(logs, joint_names),
     }
 
 
@@ -241,21 +245,6 @@ def _plot_gravity_shares(plt, logs: LogDict, impact_time, title: str):
     return fig
 
 
-def _plot_gain(plt, logs: LogDict, column_of: dict, impact_time, title: str, fig_no, label, unit):
-    """Fig. 4 or 5: one gain of the adaptive QP per joint, ``column_of`` {joint: column}."""
-    t, gains = logs["gains"]
-    fig, ax = plt.subplots(figsize=(8, 4))
-    for joint, column in column_of.items():
-        ax.plot(t, gains[:, column], label=joint)
-    _mark_impact(ax, impact_time)
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel(f"{label} [{unit}]")
-    ax.set_title(f"Fig. {fig_no}: {label} of the adaptive QP - {title}")
-    ax.legend(fontsize=8)
-    ax.grid(alpha=0.3)
-    return fig
-
-
 def plot_paper_figures(
     out_dir: Path,
     logs: LogDict,
@@ -269,8 +258,10 @@ def plot_paper_figures(
 
     Fig. 3a: the CoM linear momentum M sdot and the FDQP's momentum shares M sdot0_c;
     Fig. 3b: the gravity support -M g and its shares -M g_c (the FDQP's gravity split);
-    Fig. 4 and 5: the adaptive QP's stiffness K and damping B of ``joints``. A figure is
-    skipped when its signals were not logged (no planner, no adaptive QP).
+    Fig. 4 and 5: the stiffness K and damping B the servos apply to ``joints`` at every
+    instant, phases shaded (:mod:`fallctl.app.gain_plots`: the servo command, not the
+    QP's gains, which are zero while the stiff standard gains hold the robot). A figure is
+    skipped when its signals were not logged (no planner; no servo command).
     """
     import matplotlib
 
@@ -283,14 +274,7 @@ def plot_paper_figures(
         written.append(_save(fig, out_dir / "fig3a_momentum_shares.png"))
         fig = _plot_gravity_shares(plt, logs, impact_time, title)
         written.append(_save(fig, out_dir / "fig3b_gravity_shares.png"))
-    if "gains" in logs:
-        names = list(joint_names)
-        n = len(names)
-        for fig_no, offset, label, unit, fname in (
-            (4, 0, "stiffness K", "N m/rad", "fig4_stiffness.png"),
-            (5, n, "damping B", "N m s/rad", "fig5_damping.png"),
-        ):
-            columns = {j: offset + names.index(j) for j in joints if j in names}
-            fig = _plot_gain(plt, logs, columns, impact_time, title, fig_no, label, unit)
-            written.append(_save(fig, out_dir / fname))
+    written += write_gain_figures(
+        plt, _save, out_dir, logs, joint_names, joints, impact_time, title
+    )
     return written
