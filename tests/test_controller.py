@@ -180,7 +180,10 @@ def solve_result(success: bool) -> WbqpResult:
     )
 
 
-def choose(success, phase, previous_phase):
+def choose(success, phase, previous_phase, v=None):
+    """servo_choice at the phase's own posture (no position error), joint rates ``v``."""
+    v = np.zeros(4) if v is None else v
+    posture = {PRE: Q_INIT, REST: ANCHOR.q}.get(phase, Q_IMPACT)
     return servo_choice(
         solve_result(success),
         tasks_of(phase, com_ref=PLAN_REF),
@@ -190,6 +193,8 @@ def choose(success, phase, previous_phase):
         standard_gains=STANDARD,
         tau_max=TAU_MAX,
         config=CFG,
+        q_joints=posture,
+        v_joints=v,
     )
 
 
@@ -213,6 +218,25 @@ def test_standard_solve_commands_the_stiff_gains_around_the_phase_posture(phase)
     np.testing.assert_array_equal(c.B, STANDARD[1])
     np.testing.assert_array_equal(c.tau_ff, [5.0, -4.0, 3.0, -2.0])
     np.testing.assert_array_equal(c.gains_K, [40.0, 30.0, 0.0, 0.0])  # reported: the QP's
+
+
+def test_stiff_gains_entering_rest_while_moving_stay_within_the_limits():
+    """Joint 3 (tau_max 10 N m, feed-forward -2 N m) still at -2 rad/s: the stiff B alone
+    would command 60 N m. Its gains are scaled until the command over the 5 ms interval
+    (q extrapolated at its rate) just reaches the limit; joint 1 at 0.5 rad/s keeps them."""
+    v = np.array([0.0, 0.5, 0.0, -2.0])
+    c = choose(True, REST, TRACK, v)
+    h = CFG.wbqp.control_dt
+    np.testing.assert_array_equal(c.K[:3], STANDARD[0][:3])
+    np.testing.assert_array_equal(c.B[:3], STANDARD[1][:3])
+    assert c.K[3] / STANDARD[0][3] == pytest.approx(c.B[3] / STANDARD[1][3])  # one factor
+    assert c.K[3] < 0.2 * STANDARD[0][3]
+    s = np.linspace(0.0, h, 51)
+    e = -v[3] * s  # q_ref is the anchor, q moves at v
+    tau = c.tau_ff[3] + c.K[3] * e - c.B[3] * v[3]
+    assert np.abs(tau).max() == pytest.approx(TAU_MAX[3], rel=1e-12)
+    unscaled = c.tau_ff[3] + STANDARD[0][3] * e - STANDARD[1][3] * v[3]
+    assert np.abs(unscaled).max() > 5 * TAU_MAX[3]
 
 
 @pytest.mark.parametrize("phase", [IMPACT, TRACK])

@@ -34,6 +34,7 @@ import numpy as np
 
 from fallctl.maths.lmpc.recombine import PAPER_REST_SPEED_MPS, com_stopped
 from fallctl.maths.wbqp.qp import Tasks, WbqpConfig, WbqpResult
+from fallctl.maths.wbqp.servo_bound import fixed_gain_scale
 
 PRE, IMPACT, TRACK, REST = 0, 1, 2, 3
 PHASES = ("pre", "impact", "track", "rest")
@@ -300,6 +301,8 @@ def servo_choice(
     standard_gains,
     tau_max,
     config: ControllerConfig,
+    q_joints,
+    v_joints,
 ) -> ServoChoice:
     """The servo command after a solve of eq. 1, or the fallback when it failed.
 
@@ -321,7 +324,9 @@ def servo_choice(
     tau_max : array_like
         Torque limits [N m] over the joints.
     config : ControllerConfig
-        Fallback gains.
+        Fallback gains; its ``wbqp.control_dt`` [s] is the time a command is held.
+    q_joints, v_joints : array_like
+        The joints' positions [rad] and velocities [rad/s] at this tick.
 
     Returns
     -------
@@ -332,7 +337,11 @@ def servo_choice(
         gains and the QP torque as feed-forward: a position-controlled robot, as a real
         HRP-4 is (torque control alone, held for 5 ms between ticks, let the arms' yaw
         and roll and a lateral sway drift and grow at rest, 1-4 cm/s, whatever the
-        posture gains of the QP). Failed, adaptive, with no adaptive command before: the compliant
+        posture gains of the QP). The stiff gains are scaled down per joint, only as far
+        as keeping the commanded torque within the limits over the coming interval needs
+        (:func:`~fallctl.maths.wbqp.servo_bound.fixed_gain_scale`: a joint still moving
+        fast when REST starts); a still robot gets them whole.
+        Failed, adaptive, with no adaptive command before: the compliant
         fallback gains around q_impact. Failed otherwise: hold the last command.
     """
     n = len(tau_max)
@@ -340,7 +349,11 @@ def servo_choice(
         if plan.adaptive:
             command = (q_impact, result.K, result.B, np.where(compliant, 0.0, result.tau))
         else:
-            command = (plan.tasks.q_ref, *standard_gains, result.tau)
+            K0, B0 = standard_gains
+            e = np.asarray(plan.tasks.q_ref) - np.asarray(q_joints)
+            h = config.wbqp.control_dt
+            c = fixed_gain_scale(K0, B0, e, v_joints, result.tau, tau_max, h)
+            command = (plan.tasks.q_ref, K0 * c, B0 * c, result.tau)
         return ServoChoice(SOLVED, *command, result.K, result.B, result.tau)
     if plan.adaptive and previous_phase not in (IMPACT, TRACK):
         K, B = fallback_gains(tau_max, compliant, config)

@@ -229,6 +229,8 @@ class WholeBodyController(LeafSystem):
             standard_gains=(self._K_fixed, self._B_fixed),
             tau_max=robot.tau_max,
             config=cfg,
+            q_joints=q,
+            v_joints=v,
         )
         new = replace(
             old,

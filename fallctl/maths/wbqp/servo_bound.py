@@ -107,4 +107,34 @@ def interval_torque_bound(K, B, e, qdot, h: float, delta_v: float) -> np.ndarray
     return np.maximum(at_tick, at_end)
 
 
-__all__ = ["interval_rows", "interval_torque_bound"]
+def fixed_gain_scale(K, B, e, qdot, tau_ff, tau_max, h: float) -> np.ndarray:
+    r"""The factor c in [0, 1] per joint that keeps fixed servo gains within the limits.
+
+    The standard mode (PRE, REST) commands fixed stiff gains (K, B) around its posture
+    with the QP torque ``tau_ff`` as feed-forward: tau(s) = tau_ff + c P(s), P(s) =
+    K (e - qdot s) - B qdot over the interval [0, h] with q extrapolated at its tick rate
+    (no band: no limb lands in these phases). P is affine in s, so the two ends bound it,
+    and the largest c with -tau_max <= tau_ff + c P <= tau_max at both is
+
+    .. math::
+
+        c = \min\Big(1, \min_{s \in \{0, h\},\, P(s) \ne 0}
+            \frac{\tau_{max} - \operatorname{sign}(P(s))\, \tau_{ff}}{|P(s)|}\Big),
+
+    non-negative because |tau_ff| <= tau_max. Measured: entering REST with a wrist still
+    at 3.7 rad/s, the stiff damping alone commanded 2.35 tau_max (scenarios/friction_0.3,
+    adaptive-mpc); c is 1 whenever the robot is still, so the rest posture is held as
+    stiffly as before. ``K`` [N m/rad], ``B`` [N m s/rad], ``e`` [rad], ``qdot``
+    [rad/s], ``tau_ff`` and ``tau_max`` [N m] over the joints; ``h`` [s].
+    """
+    K, B, e, qdot = (np.asarray(a, float) for a in (K, B, e, qdot))
+    tau_ff, tau_max = np.asarray(tau_ff, float), np.asarray(tau_max, float)
+    c = np.ones(np.broadcast(K, e).shape)
+    for P in (K * e - B * qdot, K * (e - qdot * h) - B * qdot):
+        moving = P != 0
+        room = np.maximum(tau_max - np.sign(P) * tau_ff, 0.0)
+        c[moving] = np.minimum(c[moving], room[moving] / np.abs(P[moving]))
+    return c
+
+
+__all__ = ["fixed_gain_scale", "interval_rows", "interval_torque_bound"]
