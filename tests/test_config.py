@@ -57,9 +57,11 @@ def test_every_stage_is_set_from_yaml():
 def test_periods_and_rest_speed_have_one_source():
     s = load_scenario(
         text="mpc_period_s: 0.03\nrest_speed_mps: 0.02\nplant: {time_step_s: 0.0005}\n"
+        "control_period_s: 0.004\n"
     )
     assert s.lmpc_config().T == 0.03 and s.planner_config().lmpc.T == 0.03
     assert s.wbqp_config().servo_dt == 0.0005
+    assert s.wbqp_config().control_dt == 0.004 == s.controller_config().wbqp.control_dt
     assert s.controller_config().wbqp.servo_dt == 0.0005
     assert s.planner_config().v_stop == 0.02 and s.controller_config().v_stop == 0.02
     # The stored copies are never read: they stay at their defaults.
@@ -115,7 +117,12 @@ POSITIVE = [
     "pd.damping_ratio",
     "pd.low_saturation_error_rad",
 ]
-NON_NEGATIVE = ["push.force_N", "push.start_s", "contact.dissipation_s_per_m"]
+NON_NEGATIVE = [
+    "push.force_N",
+    "push.start_s",
+    "contact.dissipation_s_per_m",
+    "wbqp.servo_velocity_jump",
+]
 
 
 def _yaml(key: str, value: str) -> str:
