@@ -184,7 +184,7 @@ def test_row_is_flat_and_complete():
     assert row["torque_ratio_J1"] == pytest.approx(1.5)
     assert row["saturated_J1_s"] == pytest.approx(0.05)
     assert row["saturated_joints"] == 2 and row["strike_trunk"] is True
-    assert len(row) == 14 + 2 * 4 + 2 * 4 + 2 * len(JOINTS)
+    assert len(row) == 15 + 2 * 4 + 2 * 4 + 2 * len(JOINTS)
     # synthetic logs without angular_momentum: the angular columns are there, empty
     assert row["peak_angular_momentum_Nms"] is None and row["trunk_rotation_rad"] is None
 
@@ -263,3 +263,23 @@ def test_every_controller_yields_every_metric(controller, robot_index):
     assert 0.0 < m.com_travel_m < 0.3
     assert not m.failure and len(m.torque_ratio) == 34
     assert all(0.0 <= v <= 0.8 for v in m.saturated_s.values())
+
+
+def test_command_start_ratio_separates_growth_between_ticks():
+    """One joint, commands held 5 samples: B = 2 N m s/rad with qdot jumping from 1 to
+    4 rad/s inside the second interval. At the commands' first samples |tau| is 2 N m
+    (ratio 0.2); within the interval the law reaches 8 N m (0.8)."""
+    from fallctl.app.metrics import command_start_torque_ratio
+    from fallctl.systems.servo import servo_law
+
+    T = 15
+    v = np.ones(T)
+    v[7:10] = 4.0  # the jump, after the second command's first sample (index 5)
+    command = np.zeros((T, 5))
+    command[:, 3] = 2.0  # B
+    command[5:10, 4] = 1e-9  # a new command (its feed-forward differs) at 5 and at 10
+    tau = servo_law(np.zeros((T, 1)), v[:, None], command)
+    tau_max = np.array([10.0])
+    assert command_start_torque_ratio(tau, command, tau_max) == pytest.approx(0.2)
+    assert torque_ratio_peaks(tau, tau_max)[0] == pytest.approx(0.8)
+    assert command_start_torque_ratio(np.zeros((0, 1)), np.zeros((0, 5)), tau_max) == 0.0

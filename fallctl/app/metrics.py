@@ -133,6 +133,22 @@ def torque_ratio_peaks(tau_cmd: np.ndarray, tau_max: np.ndarray) -> np.ndarray:
     return (np.abs(np.asarray(tau_cmd, float)) / tau_max).max(axis=0)
 
 
+def command_start_torque_ratio(tau_cmd: np.ndarray, command: np.ndarray, tau_max) -> float:
+    """Peak |tau_cmd| / tau_max over the first servo sample of each command [1].
+
+    ``tau_cmd`` (T, n) [N m] and ``command`` (T, 5n) (the packed servo commands logged at
+    the same times). A controller writes a command every control period; the first
+    sample it acts on is 1 ms after the state it was computed from. The run's peak torque
+    ratio above this one is what the PD law gained *within* the intervals, while its
+    gains were held and q, qdot moved (an impact's velocity jump). 0 for an empty log.
+    """
+    tau_cmd, command = np.asarray(tau_cmd, float), np.asarray(command, float)
+    if len(tau_cmd) == 0:
+        return 0.0
+    starts = np.concatenate([[0], np.flatnonzero(np.any(np.diff(command, axis=0), axis=1)) + 1])
+    return float((np.abs(tau_cmd[starts]) / np.asarray(tau_max, float)).max())
+
+
 def saturation_times(t: np.ndarray, tau_cmd: np.ndarray, tau_max: np.ndarray) -> np.ndarray:
     """Time spent saturated per joint [s]: total hold time of samples with |tau_cmd| > tau_max.
 
@@ -191,6 +207,8 @@ class FallMetrics:
     ``angular`` the centroidal angular-momentum figures (:mod:`fallctl.app.centroidal`),
     four CSV columns: peak |L| after impact, and from 50 ms after it, |L| at rest [N m s],
     trunk rotation [rad].
+    ``command_start_torque_ratio``: :func:`command_start_torque_ratio` (None without a
+    servo command log).
     """
 
     impact_time_s: float | None
@@ -207,6 +225,7 @@ class FallMetrics:
     failure: bool
     rest_time_s: float | None = None
     angular: AngularMetrics = AngularMetrics()
+    command_start_torque_ratio: float | None = None
 
     @property
     def peak_torque_ratio(self) -> float:
@@ -236,6 +255,7 @@ class FallMetrics:
             "failure": self.failure,
             "peak_torque_ratio": self.peak_torque_ratio,
             "peak_torque_joint": self.peak_torque_joint,
+            "peak_torque_ratio_command_start": self.command_start_torque_ratio,
             "max_saturated_s": self.max_saturated_s,
             "saturated_joints": sum(v > 0 for v in self.saturated_s.values()),
             "peak_angular_momentum_Nms": self.angular.peak_Nms,
@@ -329,6 +349,11 @@ def compute_metrics(
         failure=any(struck[g] for g in FAILURE_GROUPS),
         rest_time_s=rest,
         angular=angular_metrics(logs, t_impact, rest, window_s),
+        command_start_torque_ratio=(
+            command_start_torque_ratio(tau, logs["servo_command"][1], tau_max)
+            if "servo_command" in logs
+            else None
+        ),
     )
 
 
@@ -340,6 +365,7 @@ __all__ = [
     "STRIKE_GROUPS",
     "STRIKE_THRESHOLD_N",
     "com_travel",
+    "command_start_torque_ratio",
     "compute_metrics",
     "impact_time",
     "first_time",

@@ -47,6 +47,12 @@ COLUMNS = (
     ),
     ("peak foot F [N]", lambda r: max_of(r, [f"peak_force_{c}_N" for c in FEET]), "{:.0f}", True),
     ("peak tau ratio", lambda r: r.get("peak_torque_ratio"), "{:.2f}", True),
+    (
+        "tau ratio at command start",
+        lambda r: r.get("peak_torque_ratio_command_start"),
+        "{:.2f}",
+        True,
+    ),
     ("max saturated [s]", lambda r: r.get("max_saturated_s"), "{:.3f}", True),
     (
         "peak |L| from 50 ms [N m s]",
@@ -69,6 +75,9 @@ METRIC_DEFINITIONS = (
     "t_impact + 50 ms]| [N s].",
     "**peak tau ratio**: max over joints and time of |tau commanded| / tau_max, before "
     "saturation (the joint in brackets); above 1 the motor could not follow [1].",
+    "**tau ratio at command start**: the same peak over only the first servo sample of each "
+    "controller command (1 ms after its tick's state); the peak tau ratio above it grew "
+    "between two ticks, while the gains were held [1].",
     "**max saturated**: longest time one joint spent with |tau commanded| > tau_max [s].",
     "**peak |L| from 50 ms**: max |L| from 50 ms after the impact on, L the centroidal "
     "angular momentum (about the CoM, world) [N m s]; the peak from the impact itself is "
