@@ -22,11 +22,14 @@ class WbqpConfig:
     while q and qdot move: with B_max = 5 tau_max s/rad and the bound at the tick only,
     the commanded torque of the wrists overshot their limits 3-17 times between ticks.
     The QP therefore bounds K e - B qdot over the whole interval (``servo_bound``),
-    for any joint velocity within ``servo_velocity_jump`` [rad/s] of the tick's: the
-    default 2.5 rad/s is qddot_max x control_dt (every acceleration the QP may choose)
-    and the largest wrist velocity jump measured in the 5 ms after a hand impact
-    (scenarios/friction_1.0: -0.05 to 2.5 rad/s); 0 keeps only the tick's bound and that
-    on the end of the interval with q extrapolated at constant qdot; ``qddot_max``
+    for any joint velocity within ``servo_velocity_jump`` [rad/s] of the tick's. The
+    default 4 rad/s is the 99th percentile of the limb joints' velocity change within a
+    5 ms interval of the adaptive phases (5611 intervals of the 22 runs of scenarios/,
+    adaptive-qp and adaptive-mpc, 3 s; median 0.2, largest 11 rad/s) and above
+    qddot_max x control_dt = 2.5 rad/s (every acceleration the QP may choose); 2.5 left a
+    wrist jumping by 3 rad/s at a hand impact at 1.17 tau_max; 0 keeps only the tick's
+    bound and that on the end of the interval with q extrapolated at constant qdot;
+    ``qddot_max``
     [rad/s^2] bounds joint accelerations, ``force_max`` [N] each generator weight.
     ``eps_abs``, ``eps_rel``: OSQP tolerances (scaled units). Replaying the 400 ticks of a
     wall fall, 1e-3 left the objective within 1e-5 (median) and 1e-3 (worst) of
@@ -63,7 +66,7 @@ class WbqpConfig:
     servo_damping_cap: float = 0.9
     servo_dt: float = 0.001
     control_dt: float = 0.005
-    servo_velocity_jump: float = 2.5
+    servo_velocity_jump: float = 4.0
     qddot_max: float = 500.0
     force_max: float = 5000.0
     eps_abs: float = 1e-3

@@ -4,10 +4,12 @@ Eq. 1 bounds the compliant joints' PD torque K e - B edot by the torque limits a
 QP's tick. The servos apply that law at 1 ms with K and B held for the control period
 h (5 ms) while q and qdot move, so a gain choice that respects tau_max at the tick can
 exceed it a few ms later. Measured on the 22 runs of ``scenarios/`` (adaptive-qp and
-adaptive-mpc, 3 s) with the tick-only rows: the peak commanded torque of a run was
-reached 4 ms after its tick in 6 runs, up to 2.98 tau_max (a wrist whose tick-time
-ratio was 1.26, its velocity jumping from -0.05 to 2.5 rad/s in the 5 ms after the
-hand's impact, under the K_max, B_max the QP chose at near-zero error and rate).
+adaptive-mpc, 3 s) with the tick-only rows: 12 runs commanded more than tau_max, and in
+8 the peak was the interval's last sample, 5 ms after the tick's state; of the summed
+excess over the limit (11.07) only 4.60 was there at the commands' first samples. The
+worst, 2.98 tau_max on a wrist: at the hand's impact its velocity jumped from -0.05 to
+2.5 rad/s within the interval, under the K_max, B_max the QP had chosen at near-zero
+error and rate.
 
 **The bound.** Joint j, tick state (e, qdot) with e = q_ref - q, gains (K, B) held over
 s in [0, h] (v_ref = 0 and no feed-forward on the compliant joints, so tau = K e - B qdot).
@@ -44,8 +46,17 @@ the paper's bound at the tick plus the same bound on the linear prediction of q 
 interval's end; with Delta_v > 0, B <= tau_max / (|qdot| + Delta_v) when K = 0: the
 damping ceiling of an expected velocity jump. The program stays linear: the QP's own
 qddot is not in the rows (K qddot and B qddot would be bilinear); it is covered by the
-band when |qddot| h <= Delta_v, which the default Delta_v = qddot_max h = 500 rad/s^2 x
-5 ms = 2.5 rad/s makes true for every acceleration the QP itself may choose.
+band when |qddot| h <= Delta_v, true for every acceleration the QP itself may choose
+once Delta_v >= qddot_max h = 500 rad/s^2 x 5 ms = 2.5 rad/s (the default is 4 rad/s:
+``WbqpConfig``).
+
+Measured on the same 22 runs (with the stiff standard gains scaled too, see
+:func:`fixed_gain_scale`), the summed excess over the limit and the runs above
+1.1 tau_max: no band (Delta_v = 0: the end-of-interval rows with q extrapolated) 12.69
+and 10, Delta_v = 2.5 rad/s 2.18 and 3, 4 rad/s 0.28 and 2. The band, i.e. a damping
+ceiling tied to the expected velocity jump, is what bounds the torque; a jump beyond it
+still overshoots (at 2.5 rad/s, a wrist jumping by 3 rad/s at a hand impact reached
+1.17 tau_max).
 """
 
 from __future__ import annotations
