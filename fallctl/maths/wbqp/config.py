@@ -22,14 +22,18 @@ class WbqpConfig:
     while q and qdot move: with B_max = 5 tau_max s/rad and the bound at the tick only,
     the commanded torque of the wrists overshot their limits 3-17 times between ticks.
     The QP therefore bounds K e - B qdot over the whole interval (``servo_bound``),
-    for any joint velocity within ``servo_velocity_jump`` [rad/s] of the tick's. The
-    default 4 rad/s is the 99th percentile of the limb joints' velocity change within a
-    5 ms interval of the adaptive phases (5611 intervals of the 22 runs of scenarios/,
-    adaptive-qp and adaptive-mpc, 3 s; median 0.2, largest 11 rad/s) and above
-    qddot_max x control_dt = 2.5 rad/s (every acceleration the QP may choose); 2.5 left a
-    wrist jumping by 3 rad/s at a hand impact at 1.17 tau_max; 0 keeps only the tick's
-    bound and that on the end of the interval with q extrapolated at constant qdot;
-    ``qddot_max``
+    for any joint velocity within ``servo_velocity_jump`` [rad/s] of the tick's (0 keeps
+    only the tick's bound and that on the end of the interval with q extrapolated at
+    constant qdot). The default 3 rad/s is above qddot_max x control_dt = 2.5 rad/s
+    (every acceleration the QP may choose) and covers the wrist that jumped by 3 rad/s in
+    5 ms at a hand impact (scenarios/friction_1.0: 1.17 tau_max with a 2.5 rad/s band,
+    1.00 with 4). The limb joints' velocity change within an interval of the adaptive
+    phases is larger still at times (5611 intervals of the 22 runs of scenarios/: median
+    0.2, 99th percentile 4.0, largest 11 rad/s), but a wider band lowers the damping the
+    impact may use: over the paper's impact (launch to impact + 10 ms) sum |B qdot| /
+    sum |K e| is 8.1 with no band, 1.31 at 2.5, 1.10 at 3, 0.93 at 3.5, 0.82 at 4 and
+    0.71 at 5 rad/s, stiffness overtaking damping against the paper's Fig. 4-5 from
+    3.5 rad/s on; ``qddot_max``
     [rad/s^2] bounds joint accelerations, ``force_max`` [N] each generator weight.
     ``eps_abs``, ``eps_rel``: OSQP tolerances (scaled units). Replaying the 400 ticks of a
     wall fall, 1e-3 left the objective within 1e-5 (median) and 1e-3 (worst) of
@@ -66,7 +70,7 @@ class WbqpConfig:
     servo_damping_cap: float = 0.9
     servo_dt: float = 0.001
     control_dt: float = 0.005
-    servo_velocity_jump: float = 4.0
+    servo_velocity_jump: float = 3.0
     qddot_max: float = 500.0
     force_max: float = 5000.0
     eps_abs: float = 1e-3

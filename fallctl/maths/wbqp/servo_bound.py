@@ -47,8 +47,8 @@ interval's end; with Delta_v > 0, B <= tau_max / (|qdot| + Delta_v) when K = 0: 
 damping ceiling of an expected velocity jump. The program stays linear: the QP's own
 qddot is not in the rows (K qddot and B qddot would be bilinear); it is covered by the
 band when |qddot| h <= Delta_v, true for every acceleration the QP itself may choose
-once Delta_v >= qddot_max h = 500 rad/s^2 x 5 ms = 2.5 rad/s (the default is 4 rad/s:
-``WbqpConfig``).
+once Delta_v >= qddot_max h = 500 rad/s^2 x 5 ms = 2.5 rad/s (the default, 3 rad/s, and
+the damping it leaves the impact: ``WbqpConfig``).
 
 Measured on the same 22 runs (with the stiff standard gains scaled too, see
 :func:`fixed_gain_scale`), the summed excess over the limit and the runs above
