@@ -81,13 +81,12 @@ def test_damping_dominates_stiffness_at_impact(mpc_fall, robot):
 
 
 def test_commanded_torques_stay_near_the_limits(mpc_fall, robot):
-    """The QP bounds K e - B qdot by the limits at each 5 ms tick; the servo applies the PD
-    law at 1 ms, so during the impact the command can overshoot between ticks."""
+    """The QP bounds K e - B qdot over each 5 ms interval the servos hold its gains (for a
+    velocity band, ``servo_bound``): on the paper's fall the command, before saturation,
+    stays within the limits at every 1 ms servo step, the impact included."""
     t, tau = mpc_fall.logs["tau_commanded"]
     ratio = np.abs(tau) / robot.tau_max
-    assert ratio.max() < 1.3
-    over = (ratio > 1.0).any(axis=1)
-    assert over.sum() * (t[1] - t[0]) < 0.03  # less than 30 ms of overshoot in total
+    assert ratio.max() <= 1.0
     _, applied = mpc_fall.logs["tau_applied"]
     assert np.all(np.abs(applied) <= robot.tau_max + 1e-9)
 
