@@ -4,7 +4,8 @@ Eq. 1 bounds the compliant joints' PD torque K e - B edot by the torque limits a
 QP's tick. The servos apply that law at 1 ms with K and B held for the control period
 h (5 ms) while q and qdot move, so a gain choice that respects tau_max at the tick can
 exceed it a few ms later. Measured on the 22 runs of ``scenarios/`` (adaptive-qp and
-adaptive-mpc, 3 s) with the tick-only rows: 12 runs commanded more than tau_max, and in
+adaptive-mpc, 3 s, the planner's angular-momentum rows off) with the tick-only rows: 12
+runs commanded more than tau_max, and in
 8 the peak was the interval's last sample, 5 ms after the tick's state; of the summed
 excess over the limit (11.07) only 4.60 was there at the commands' first samples. The
 worst, 2.98 tau_max on a wrist: at the hand's impact its velocity jumped from -0.05 to
@@ -56,7 +57,8 @@ Measured on the same 22 runs (with the stiff standard gains scaled too, see
 and 10, Delta_v = 2.5 rad/s 2.18 and 3, 4 rad/s 0.28 and 2. The band, i.e. a damping
 ceiling tied to the expected velocity jump, is what bounds the torque; a jump beyond it
 still overshoots (at 2.5 rad/s, a wrist jumping by 3 rad/s at a hand impact reached
-1.17 tau_max).
+1.17 tau_max). With the angular-momentum rows on, the default 3 rad/s took the runs over
+the limit from 16 to 3 (above 1.1: 13 to 1) and the summed excess from 10.41 to 0.19.
 """
 
 from __future__ import annotations
