@@ -148,7 +148,7 @@ def test_failed_solves_hold_or_fall_back(setup):
     """OSQP stopped after one iteration: the standard QP holds the initial command, the
     first adaptive tick falls back to compliant gains, the next one holds them."""
     robot, snap, _, _, _, _ = setup
-    config = ControllerConfig(wbqp=WbqpConfig(max_iter=1))
+    config = ControllerConfig(wbqp=WbqpConfig(solver="osqp", max_iter=1))
     wbc, context = controller(setup, with_planner=True, config=config)
     initial = wbc.GetOutputPort("servo.command").Eval(context).copy()
     tick(wbc, context)

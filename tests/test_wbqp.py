@@ -151,3 +151,28 @@ def test_gain_minimisation_alone_gives_zero_gains(setup):
     r = qp_tight.solve(snap.H, snap.c, q, v, points, only_gains, adaptive=True, q_gain_ref=q)
     assert r.success and r.B.max() > 1.0
     assert r.K.max() < 1e-3 * qp.K_max.max()
+
+
+@pytest.mark.parametrize("adaptive", [False, True])
+def test_daqp_and_clarabel_give_the_same_solution(setup, adaptive):
+    """Two independent methods (dual active set, interior point) on eq. 1 at the impact:
+    the same accelerations, CoM acceleration and torques."""
+    robot, snap, qp, points, _, compliant = setup
+    answers = {}
+    for solver in ("daqp", "clarabel"):
+        other = WholeBodyQP(
+            snap.H.shape[0],
+            robot.v_index,
+            robot.tau_max,
+            compliant,
+            np.diag(snap.H)[robot.v_index],
+            10,
+            config=dataclasses.replace(qp.config, solver=solver),
+        )
+        r, _, _, _ = solve((robot, snap, other, points, None, None), adaptive)
+        assert r.success, (solver, r.status)
+        answers[solver] = r
+    a, b = answers["daqp"], answers["clarabel"]
+    com_acc = [snap.J_com @ r.qddot + snap.Jdot_v_com for r in (a, b)]
+    np.testing.assert_allclose(com_acc[0], com_acc[1], atol=1e-3)  # [m/s^2]
+    np.testing.assert_allclose(a.tau, b.tau, atol=1e-3 * robot.tau_max.max())

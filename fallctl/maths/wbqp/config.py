@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from fallctl.errors import ScenarioError
+
 
 @dataclass(frozen=True)
 class WbqpConfig:
@@ -35,19 +37,24 @@ class WbqpConfig:
     0.71 at 5 rad/s, stiffness overtaking damping against the paper's Fig. 4-5 from
     3.5 rad/s on; ``qddot_max``
     [rad/s^2] bounds joint accelerations, ``force_max`` [N] each generator weight.
-    ``eps_abs``, ``eps_rel``: OSQP tolerances (scaled units). Replaying the 400 ticks of a
-    wall fall, 1e-3 left the objective within 1e-5 (median) and 1e-3 (worst) of
-    Clarabel's and halved the time of 1e-4 / 1e-5 (adaptive ticks 1.4 vs 2.7 ms median);
-    the solution is not unique along the internal-force directions, so the variables
-    themselves may differ more. ``w_angular_momentum`` [(N m)^-2] and
+    ``solver``: "daqp" (default: a dense active-set method, exact, see
+    `fallctl.maths.dense_qp`), "clarabel" (interior point through Drake, exact, 10-60x
+    slower) or "osqp" (first-order, through Drake). ``eps_abs``, ``eps_rel``, ``max_iter``:
+    OSQP's tolerances (scaled units) and iteration limit. OSQP at 1e-3 leaves the
+    *objective* within 1e-3 of the optimum, but this program's Hessian spans 8 orders of
+    magnitude and the solution itself can be far off: replaying the TRACK ticks of a
+    randomised wall fall, its CoM acceleration was 0.82 m/s^2 (median) from the optimum
+    while the task asked 2-3 m/s^2, enough to let the robot fall sideways off the wall
+    (1e-5: 0.02 m/s^2 but 13 ms per solve).
+    ``w_angular_momentum`` [(N m)^-2] and
     ``angular_momentum_kd`` [1/s]: the centroidal angular-momentum task (fallctl's
     extension, on when ``Tasks.L_ref`` is set), |A_L qddot + Adot_L v - kd (L_ref - L)|^2:
     L about the CoM driven to L_ref at the rate kd. 1 (N m)^-2 against the CoM task's
     10 (m/s^2)^-2: the HRP-4-class robot's centroidal inertia at the wall impact has
     eigenvalues 1.2, 6.1, 6.3 kg m^2 (A_L's base angular columns), so a whole-body
     rotation residual of 1 rad/s^2 weighs 1.4-39 against a CoM residual of 1 m/s^2's 10.
-    OSQP options: no polishing (it prints on every solve with
-    no active row), ``adaptive_rho_interval`` 25 (OSQP's default adapts rho on
+    OSQP options: no polishing (it prints on every
+    solve with no active row), ``adaptive_rho_interval`` 25 (OSQP's default adapts rho on
     measured setup time, so two runs of one fall could differ; a fixed interval does not).
     """
 
@@ -73,9 +80,19 @@ class WbqpConfig:
     servo_velocity_jump: float = 3.0
     qddot_max: float = 500.0
     force_max: float = 5000.0
+    solver: str = "daqp"
     eps_abs: float = 1e-3
     eps_rel: float = 1e-3
     max_iter: int = 4000
 
+    def __post_init__(self):
+        if self.solver not in WBQP_SOLVERS:
+            raise ScenarioError(
+                f"WbqpConfig.solver: unknown {self.solver!r} (one of {', '.join(WBQP_SOLVERS)})"
+            )
 
-__all__ = ["WbqpConfig"]
+
+WBQP_SOLVERS = ("daqp", "clarabel", "osqp")
+
+
+__all__ = ["WBQP_SOLVERS", "WbqpConfig"]

@@ -80,7 +80,7 @@ def failure_reason(status: str) -> str:
             f"bounds and the friction pyramids together ({status})"
         )
     if "IterationLimit" in status:
-        return f"OSQP stopped at its iteration limit before reaching its tolerances ({status})"
+        return f"the solver stopped at its iteration limit ({status})"
     if "Unbounded" in status:
         return f"the cost is unbounded below ({status})"
     return f"the solver failed ({status})"

@@ -57,9 +57,10 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from pydrake.solvers import MathematicalProgram, OsqpSolver, SolverOptions
+from pydrake.solvers import ClarabelSolver, MathematicalProgram, OsqpSolver, SolverOptions
 
 from fallctl.errors import NonFiniteInputError, WbqpInputError
+from fallctl.maths.dense_qp import daqp_solve
 from fallctl.maths.polytope.friction import friction_pyramid_edges
 from fallctl.maths.wbqp.config import WbqpConfig
 from fallctl.maths.wbqp.program import WbqpProgram, failure_reason
@@ -143,7 +144,7 @@ class WholeBodyQP:
         # warm-starts from it, whatever its number of points.
         self._x_last = {}
         self._generators = {}  # friction-pyramid edges (3, 4) per (surface rotation, mu)
-        self._solver = OsqpSolver()
+        self._solver = ClarabelSolver() if cfg.solver == "clarabel" else OsqpSolver()
         self._options = SolverOptions()
         for key, value in (
             ("eps_abs", cfg.eps_abs),
@@ -153,7 +154,8 @@ class WholeBodyQP:
             ("adaptive_rho_interval", 25),
             ("verbose", 0),
         ):
-            self._options.SetOption(self._solver.solver_id(), key, value)
+            if cfg.solver == "osqp":
+                self._options.SetOption(self._solver.solver_id(), key, value)
         self.n_solves = 0
         self.n_accel_row_solves = 0  # ticks whose bounds needed the acceleration rows
 
@@ -361,13 +363,9 @@ class WholeBodyQP:
             x_last = self._x_last[adaptive] = np.zeros(n_capacity + prog.layout.nx - n_lambda)
         x_start = np.concatenate([x_last[:n_lambda], x_last[n_capacity:]])
         t0 = time.perf_counter()
-        result = self._solver.Solve(prog.prog, x_start, self._options)
+        ok, xs, status = self._run_solver(prog, x_start)
         elapsed = time.perf_counter() - t0
         self.n_solves += 1
-        ok = result.is_success()
-        # x is the program's only decision vector: get_x_val() is it, without a lookup.
-        xs = result.get_x_val() if ok else x_start
-        status = str(result.get_solution_result())
         reason = "" if ok else failure_reason(status)
         if ok and not np.all(np.isfinite(xs)):
             ok, xs, reason = False, x_start, "the solver returned a non-finite solution"
@@ -376,6 +374,16 @@ class WholeBodyQP:
             x_last[n_lambda:n_capacity] = 0.0
             x_last[n_capacity:] = xs[n_lambda:]
         return ok, xs, status, reason, elapsed
+
+    def _run_solver(self, prog: WbqpProgram, x_start):
+        """(success, x, status) of the configured solver on ``prog`` from ``x_start``."""
+        if self.config.solver == "daqp":
+            r = daqp_solve(prog.prog, x_start)
+            return r.success, r.x, r.status
+        result = self._solver.Solve(prog.prog, x_start, self._options)
+        ok = result.is_success()
+        # x is the program's only decision vector: get_x_val() is it, without a lookup.
+        return ok, result.get_x_val() if ok else x_start, str(result.get_solution_result())
 
 
 __all__ = [

@@ -1,0 +1,146 @@
+r"""A convex QP held in a ``MathematicalProgram``, solved by a dense active-set method (DAQP).
+
+The program stays the one definition of the problem (built once, its costs and
+constraints updated in place by their owners); this module reads it as
+
+.. math::
+
+    \min_x \tfrac12 x^T Q x + b^T x \quad \text{s.t.} \quad
+    \underline x \le x \le \bar x, \quad \underline r \le A x \le \bar r
+
+and hands the matrices to DAQP (Arnström, Bemporad, Axehill, IEEE TAC 2022), a dual
+active-set solver for small dense QPs, warm-started from a primal guess.
+
+**Why not OSQP or Clarabel through Drake.** The whole-body QP (eq. 1, with qddot
+eliminated) is a dense 80-variable program whose Hessian spans 8 orders of magnitude
+(cond 1.7e8 at a TRACK tick of a randomised wall fall; a diagonal rescaling leaves 1e7).
+OSQP, a first-order method, stops at its 1e-3 tolerances with the *objective* within 1e-3
+of the optimum but the solution far from it: over the 184 TRACK ticks of that fall the
+CoM acceleration of OSQP's answer was 0.82 m/s^2 (median) and 1.7 m/s^2 (max) from the
+optimum, against a CoM task asking 2-3 m/s^2 to stop a lateral drift, and the robot fell
+sideways off the wall; tightening to 1e-5 cut the error to 0.02 m/s^2 at 13 ms per solve
+(p99 280 ms). Clarabel (interior point) is exact but took 6-27 ms per tick on the loaded
+2-core machine. DAQP found the same solution as Clarabel (to 4e-4 relative, Clarabel's
+own tolerance) in 0.4 ms median, cold. Drake 1.51 has no dense active-set QP solver of
+its own, hence this adapter; tests check DAQP against Clarabel on the same program.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import daqp
+import numpy as np
+from pydrake.solvers import MathematicalProgram
+
+__all__ = ["DenseQpResult", "QpMatrices", "daqp_solve", "program_matrices"]
+
+# DAQP treats a bound at or beyond this magnitude as absent.
+_DAQP_INF = 1e30
+_EQUALITY = 5  # DAQP's sense flag of an equality row
+
+# DAQP exit flags, named so that callers can match Drake's result words.
+_EXIT_NAMES = {
+    1: "Optimal",
+    2: "SoftOptimal",
+    -1: "InfeasibleConstraints",
+    -2: "Cycling",
+    -3: "Unbounded",
+    -4: "IterationLimit",
+    -5: "NonConvex",
+    -6: "OverdeterminedInitialActiveSet",
+}
+
+
+@dataclass(frozen=True)
+class QpMatrices:
+    """The QP of a program: cost (Q, b), variable bounds, rows lower <= A x <= upper."""
+
+    Q: np.ndarray
+    b: np.ndarray
+    x_lower: np.ndarray
+    x_upper: np.ndarray
+    A: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+
+
+@dataclass(frozen=True)
+class DenseQpResult:
+    """A solve: ``x`` (the warm start when it failed), ``status`` in words, iterations."""
+
+    success: bool
+    x: np.ndarray
+    status: str
+    iterations: int
+
+
+def program_matrices(prog: MathematicalProgram) -> QpMatrices:
+    """The QP of ``prog``: its quadratic and linear costs, linear rows and variable boxes.
+
+    Raises
+    ------
+    ValueError
+        If the program has a cost or constraint that is not linear or quadratic.
+    """
+    n = prog.num_vars()
+    supported = (
+        len(prog.quadratic_costs())
+        + len(prog.linear_costs())
+        + len(prog.linear_constraints())
+        + len(prog.linear_equality_constraints())
+        + len(prog.bounding_box_constraints())
+    )
+    if supported != len(prog.GetAllCosts()) + len(prog.GetAllConstraints()):
+        raise ValueError("program_matrices: only linear/quadratic costs and linear constraints")
+    Q, b = np.zeros((n, n)), np.zeros(n)
+    for binding in prog.quadratic_costs():
+        i = prog.FindDecisionVariableIndices(binding.variables())
+        Q[np.ix_(i, i)] += binding.evaluator().Q()
+        b[i] += binding.evaluator().b()
+    for binding in prog.linear_costs():
+        b[prog.FindDecisionVariableIndices(binding.variables())] += binding.evaluator().a()
+    x_lower, x_upper = np.full(n, -np.inf), np.full(n, np.inf)
+    for binding in prog.bounding_box_constraints():
+        i = prog.FindDecisionVariableIndices(binding.variables())
+        x_lower[i] = np.maximum(x_lower[i], binding.evaluator().lower_bound())
+        x_upper[i] = np.minimum(x_upper[i], binding.evaluator().upper_bound())
+    rows, lower, upper = [], [], []
+    for binding in prog.linear_constraints() + prog.linear_equality_constraints():
+        e = binding.evaluator()
+        A = np.zeros((e.num_constraints(), n))
+        A[:, prog.FindDecisionVariableIndices(binding.variables())] = e.GetDenseA()
+        rows.append(A)
+        lower.append(e.lower_bound())
+        upper.append(e.upper_bound())
+    A = np.vstack(rows) if rows else np.zeros((0, n))
+    lo = np.concatenate(lower) if lower else np.zeros(0)
+    hi = np.concatenate(upper) if upper else np.zeros(0)
+    return QpMatrices(0.5 * (Q + Q.T), b, x_lower, x_upper, A, lo, hi)
+
+
+def daqp_solve(prog: MathematicalProgram, x_start=None, **settings) -> DenseQpResult:
+    """Solve the convex QP ``prog`` with DAQP, warm-started at ``x_start``.
+
+    ``settings`` go to DAQP (e.g. ``primal_tol``, ``iter_limit``). A failed solve is a
+    result (``success`` False, ``status`` the exit's name), never an exception.
+    """
+    m = program_matrices(prog)
+    upper = np.clip(np.concatenate([m.x_upper, m.upper]), -_DAQP_INF, _DAQP_INF)
+    lower = np.clip(np.concatenate([m.x_lower, m.lower]), -_DAQP_INF, _DAQP_INF)
+    sense = np.where(lower == upper, _EQUALITY, 0).astype(np.intc)
+    start = None if x_start is None else np.asarray(x_start, float)
+    if start is not None and (start.shape != m.b.shape or not np.all(np.isfinite(start))):
+        start = None
+    x, _, exitflag, info = daqp.solve(
+        m.Q, m.b, m.A, upper, lower, sense, primal_start=start, **settings
+    )
+    x = np.asarray(x, float)
+    ok = exitflag in (1, 2) and bool(np.all(np.isfinite(x)))
+    fallback = start if start is not None else np.zeros_like(m.b)
+    return DenseQpResult(
+        ok,
+        x if ok else fallback,
+        _EXIT_NAMES.get(int(exitflag), f"exitflag {exitflag}"),
+        int(info.get("iterations", -1)),
+    )

@@ -1,0 +1,85 @@
+"""DAQP on programs held in a MathematicalProgram, against Clarabel and by hand."""
+
+import numpy as np
+import pytest
+from pydrake.solvers import ClarabelSolver, MathematicalProgram
+
+from fallctl.maths.dense_qp import daqp_solve, program_matrices
+
+
+def random_program(seed, n=12, m=8, n_eq=2):
+    """A strictly convex QP with two-sided rows, equalities and variable boxes."""
+    rng = np.random.default_rng(seed)
+    L = rng.normal(size=(n, n))
+    Q = L @ L.T + 0.1 * np.eye(n)
+    b = rng.normal(size=n)
+    A = rng.normal(size=(m, n))
+    E = rng.normal(size=(n_eq, n))
+    prog = MathematicalProgram()
+    x = prog.NewContinuousVariables(n, "x")
+    prog.AddQuadraticCost(Q, b, x, is_convex=True)
+    prog.AddLinearConstraint(A, -np.ones(m), np.ones(m), x)
+    prog.AddLinearEqualityConstraint(E, 0.1 * np.ones(n_eq), x)
+    prog.AddBoundingBoxConstraint(-0.5, 0.5, x)
+    return prog, x, (Q, b, A, E)
+
+
+def test_program_matrices_read_back_what_was_built():
+    prog, _, (Q, b, A, E) = random_program(0)
+    m = program_matrices(prog)
+    np.testing.assert_allclose(m.Q, Q, rtol=1e-12)
+    np.testing.assert_allclose(m.b, b, rtol=1e-12)
+    np.testing.assert_allclose(m.A, np.vstack([A, E]), rtol=1e-12)
+    np.testing.assert_allclose(m.lower, np.r_[-np.ones(len(A)), 0.1 * np.ones(len(E))])
+    np.testing.assert_allclose(m.upper, np.r_[np.ones(len(A)), 0.1 * np.ones(len(E))])
+    assert np.all(m.x_lower == -0.5) and np.all(m.x_upper == 0.5)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_daqp_finds_clarabels_optimum_and_meets_every_row(seed):
+    prog, x, (Q, b, A, E) = random_program(seed)
+    r = daqp_solve(prog)
+    assert r.success, r.status
+    ref = ClarabelSolver().Solve(prog)
+    assert ref.is_success()
+    np.testing.assert_allclose(r.x, ref.GetSolution(x), atol=1e-6)
+    assert np.all(np.abs(A @ r.x) <= 1 + 1e-9)
+    np.testing.assert_allclose(E @ r.x, 0.1, atol=1e-9)
+    assert np.all(np.abs(r.x) <= 0.5 + 1e-9)
+
+
+def test_unconstrained_optimum_by_hand():
+    prog = MathematicalProgram()
+    x = prog.NewContinuousVariables(2)
+    Q = np.array([[2.0, 0.5], [0.5, 1.0]])
+    prog.AddQuadraticCost(Q, np.array([1.0, -1.0]), x, is_convex=True)
+    r = daqp_solve(prog)
+    np.testing.assert_allclose(r.x, np.linalg.solve(Q, [-1.0, 1.0]), atol=1e-12)
+
+
+def test_warm_start_gives_the_same_optimum():
+    prog, _, _ = random_program(3)
+    cold = daqp_solve(prog)
+    warm = daqp_solve(prog, cold.x + 1e-3)
+    assert warm.success
+    np.testing.assert_allclose(warm.x, cold.x, atol=1e-9)
+
+
+def test_infeasible_program_is_a_failed_result_with_a_finite_point():
+    prog = MathematicalProgram()
+    x = prog.NewContinuousVariables(2)
+    prog.AddQuadraticCost(np.eye(2), np.zeros(2), x, is_convex=True)
+    prog.AddLinearConstraint(np.array([[1.0, 1.0]]), [2.0], [np.inf], x)
+    prog.AddBoundingBoxConstraint(-0.5, 0.5, x)
+    start = np.array([0.1, 0.2])
+    r = daqp_solve(prog, start)
+    assert not r.success and "Infeasible" in r.status
+    np.testing.assert_array_equal(r.x, start)
+
+
+def test_a_nonlinear_cost_is_refused_by_name():
+    prog = MathematicalProgram()
+    x = prog.NewContinuousVariables(1)
+    prog.AddCost(x[0] ** 4)
+    with pytest.raises(ValueError, match="linear/quadratic"):
+        program_matrices(prog)
