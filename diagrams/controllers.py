@@ -190,6 +190,8 @@ def _adaptive_summary(extras, context, logs, robot) -> dict:
         "qp_solves": s.n_solves,
         "qp_failures": s.n_failures,
         "qp_failure_events": [list(f) for f in s.failures],
+        # Ticks DAQP could not finish, redone by Clarabel (the QP object is one per run).
+        "qp_solver_fallbacks": wbc.qp.n_solver_fallbacks,
         "qp_solve_time_median_ms": float(np.median(times) * 1e3),
         "qp_solve_time_p99_ms": float(np.percentile(times, 99) * 1e3),
         "qp_tick_time_p50_ms": float(np.median(ticks) * 1e3),

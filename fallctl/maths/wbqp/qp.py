@@ -157,6 +157,8 @@ class WholeBodyQP:
             if cfg.solver == "osqp":
                 self._options.SetOption(self._solver.solver_id(), key, value)
         self.n_solves = 0
+        self._fallback = ClarabelSolver()
+        self.n_solver_fallbacks = 0  # DAQP solves redone by Clarabel
         self.n_accel_row_solves = 0  # ticks whose bounds needed the acceleration rows
 
     def _program(self, adaptive: bool, n_points: int, accel_rows: bool) -> WbqpProgram:
@@ -379,7 +381,16 @@ class WholeBodyQP:
         """(success, x, status) of the configured solver on ``prog`` from ``x_start``."""
         if self.config.solver == "daqp":
             r = daqp_solve(prog.prog, x_start)
-            return r.success, r.x, r.status
+            if r.success or "Infeasible" in r.status:
+                return r.success, r.x, r.status
+            # A nearly singular program (IMPACT drops every task but the gains': Hessian
+            # eigenvalues 2e-7 to 7e6 at the wall impact) can take DAQP 10-18k iterations;
+            # the interior point solves it, at 5-10 ms, for that tick only.
+            self.n_solver_fallbacks += 1
+            result = self._fallback.Solve(prog.prog, x_start, SolverOptions())
+            ok = result.is_success()
+            status = f"DAQP {r.status}, then Clarabel {result.get_solution_result()}"
+            return ok, result.get_x_val() if ok else x_start, status
         result = self._solver.Solve(prog.prog, x_start, self._options)
         ok = result.is_success()
         # x is the program's only decision vector: get_x_val() is it, without a lookup.
