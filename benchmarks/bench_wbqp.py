@@ -1,6 +1,7 @@
 """Benchmark of the whole-body QP tick (eq. 1) on the recorded ticks of the wall fall.
 
-Run: ``python benchmarks/bench_wbqp.py [--refresh] [--no-pin] [--before SRC] [--repeat N]``
+Run: ``python benchmarks/bench_wbqp.py [--refresh] [--no-pin] [--before SRC] [--repeat N]
+[--solvers daqp osqp clarabel]``
 
 Replays every 5 ms tick of the paper's wall fall (adaptive-mpc, ``benchmarks/recorded.py``)
 through a fresh WholeBodyQP, warm-started from tick to tick as in the diagram, one OpenBLAS
@@ -9,6 +10,8 @@ of the whole tick (matrix updates + solve + result), standard and adaptive modes
 With ``--before SRC`` (a fallctl source tree, e.g. ``git archive`` of main) the old
 ``WholeBodyQP`` replays the same ticks in the same run, tick by tick alternately, and the
 ratios new / old are printed, with the largest differences of the answers; not a test.
+With ``--solvers`` one QP per ``wbqp.solver`` replays the same ticks, alternately, and each
+solver's answers are compared with the first's (CoM acceleration J_com qddot + Jdot v).
 """
 
 import argparse
@@ -22,7 +25,7 @@ import numpy as np
 from recorded import load
 
 from fallctl.diagrams.threads import limit_blas_threads
-from fallctl.maths.wbqp.qp import WholeBodyQP
+from fallctl.maths.wbqp.qp import WbqpConfig, WholeBodyQP
 
 
 def load_old_qp(src: str):
@@ -65,6 +68,7 @@ def main():
     parser.add_argument("--no-pin", action="store_true")
     parser.add_argument("--before", default=None, help="fallctl source tree to compare with")
     parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--solvers", nargs="+", default=None, help="wbqp.solver values")
     args = parser.parse_args()
     if not args.no_pin:
         os.sched_setaffinity(0, {0})
@@ -74,6 +78,8 @@ def main():
     H_diag = np.diag(data["qp_calls"][0][0][0])[joint_v_index]
     qp_args = (nv, joint_v_index, tau_max, compliant, H_diag, max_points)
     qps = {"after": WholeBodyQP(*qp_args)}
+    if args.solvers:
+        qps = {name: WholeBodyQP(*qp_args, config=WbqpConfig(solver=name)) for name in args.solvers}
     if args.before:
         qps["before"] = load_old_qp(args.before)(*qp_args)
     times, results = replay(qps, data["qp_calls"], args.repeat)
@@ -92,7 +98,10 @@ def main():
         print(f"all ticks: {_stats(ticks)} (target: median <= 0.7 ms, p99 <= 1.5 ms)")
     if "before" in qps:
         _compare(times, results)
-    print(f"acceleration rows needed: {qps['after'].n_accel_row_solves} of {n} ticks")
+    if args.solvers:
+        _compare_solvers(times, results, data["qp_calls"], args.solvers)
+    first = next(iter(qps.values()))
+    print(f"acceleration rows needed: {first.n_accel_row_solves} of {n} ticks")
 
 
 def _compare(times, results):
@@ -114,6 +123,22 @@ def _compare(times, results):
         f"answers, largest difference over the ticks: tau {d_tau:.2e} N m, qddot "
         f"{d_qdd:.2e} rad/s^2, contact force {d_f:.2e} N"
     )
+
+
+def _compare_solvers(times, results, calls, names):
+    ref = names[0]
+    t_ref = np.array(times[ref]["solve"][False] + times[ref]["solve"][True])
+    for name in names[1:]:
+        t = np.array(times[name]["solve"][False] + times[name]["solve"][True])
+        d_com = [
+            np.linalg.norm(kw["com"][2] @ (a.qddot - b.qddot))
+            for (_, kw), a, b in zip(calls, results[name], results[ref], strict=True)
+        ]
+        print(
+            f"{name} vs {ref}: solve time ratio median {np.median(t) / np.median(t_ref):.2f}, "
+            f"p99 {np.percentile(t, 99) / np.percentile(t_ref, 99):.2f}; CoM acceleration "
+            f"apart median {np.median(d_com):.3f}, max {np.max(d_com):.3f} m/s^2"
+        )
 
 
 if __name__ == "__main__":
