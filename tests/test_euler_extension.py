@@ -187,14 +187,16 @@ def test_adot_L_v_matches_a_finite_difference_of_A_L(pd_fall):
 def test_the_switch_is_one_key_and_its_errors_name_it():
     on = load_scenario(text="planner: {angular_momentum: true}")
     assert on.planner_config().angular_momentum and on.controller_config().angular_momentum
-    assert load_scenario().controller_config().angular_momentum  # the default
+    default = load_scenario()  # the paper's method
+    assert not default.planner_config().angular_momentum
+    assert not default.controller_config().angular_momentum
     off = load_scenario(text="planner: {angular_momentum: false}")
     assert not off.planner_config().angular_momentum
     assert not off.controller_config().angular_momentum
     with pytest.raises(ScenarioError, match="planner.angular_momentum"):
         load_scenario(text="planner: {angular_momentum: 1}")
     with pytest.raises(ScenarioError, match="controller.angular_momentum"):
-        load_scenario(text="controller: {angular_momentum: false}")
+        load_scenario(text="controller: {angular_momentum: true}")
 
 
 def test_variants_cross_the_controllers_and_errors_name_the_key():

@@ -73,7 +73,7 @@ class ControllerConfig:
     fallback_damping_s: float = 0.2
     v_stop: float = PAPER_REST_SPEED_MPS
     wbqp: WbqpConfig = field(default_factory=WbqpConfig)
-    angular_momentum: bool = True
+    angular_momentum: bool = False
 
 
 @dataclass(frozen=True)

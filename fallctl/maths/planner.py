@@ -48,24 +48,27 @@ class PlannerConfig:
     speed is not bought with a different answer; see `fallctl.maths.fdqp.hrep`.
     ``lmpc_mode``: "sequential", "threads" or "stacked"; ``v_stop`` [m/s]: the stopping
     criterion (paper: 1 cm/s).
-    ``angular_momentum`` (default true): fallctl's extension beyond the paper (which
-    ignores Euler's equation, sec. V), one switch for the whole chain: the FDQP's shares
-    get zero net moment about the CoM (gravity) and brake the measured L at the rate k
-    (braking), eq. 22'-23' of `fallctl.maths.fdqp.moments`, with p_c the limbs' contact
-    points; the whole-body QP gets a centroidal angular-momentum task beside the CoM task
-    (`Scenario.controller_config` derives it from this switch). The recombined plan
-    carries its predicted L either way (`fallctl.maths.lmpc.recombine`). On by default:
-    adaptive-mpc on the 11 scenarios of scenarios/ (3 s) came to rest in 11 of 11 with it
-    against 9 of 11 without (side_wall, wall_angle_0 never did), with a smaller trunk
-    rotation in 10 of 11 (median 11.8 vs 13.5 deg) and a smaller peak |L| from 50 ms
-    after impact in 10 of 11 (median 2.79 vs 2.89 N m s; paper's fall 2.52 vs 2.86), for
-    a median time to rest of 1.067 vs 1.041 s; push_150's peak torque ratio rose from
-    0.97 to 2.55. With the moment rows the two FDQP forms find the same k (1.1e-6
-    relative, 65 recorded wall-fall states; 1.2e-4 without) but still not the same
-    shares: gravity shares differ by up to 3.9 % of M g (9.6 % without), braking shares
-    by 4.6 % of k M |sdot0| (17.7 % without): with 4 limbs the 12 gravity-force
-    components meet 6 rows (eq. 22, 22'), so 6 directions stay free to the tie-break;
-    "vertex" stays the default.
+    ``angular_momentum`` (default false, the paper's method): fallctl's extension beyond
+    the paper (which ignores Euler's equation, sec. V), one switch for the whole chain:
+    the FDQP's shares get zero net moment about the CoM (gravity) and brake the measured L
+    at the rate k (braking), eq. 22'-23' of `fallctl.maths.fdqp.moments`, with p_c the
+    limbs' contact points; the whole-body QP gets a centroidal angular-momentum task
+    beside the CoM task (`Scenario.controller_config` derives it from this switch). The
+    recombined plan carries its predicted L either way (`fallctl.maths.lmpc.recombine`).
+    Off by default because the randomised falls favour the paper's method: on 200 wall
+    falls (campaigns/wall_mc.yaml, adaptive-mpc, 3 s, exact whole-body QP) the extension
+    lowered the peak |L| after impact in 159 and the trunk rotation in 170 (medians 2.09
+    vs 2.29 N m s, 13.8 vs 15.1 deg) and left the collapses as they were (25 vs 26 trunk
+    or head strikes), but 21 falls against 10 never got below the 1 cm/s rest speed within
+    3 s (most creeping at 1-3 cm/s: the task damping L to zero competes with the CoM
+    task's hold), so success fell from 73.5 % to 65.5 % (paired difference 8.0 %, 95 %
+    Newcombe 2.5-13.5 %). On the 11 scenarios it turned the trunk less in 11 of 11 and
+    both variants rested without a strike in 9 of 11. With the moment rows the two FDQP
+    forms find the same k (1.1e-6 relative, 65 recorded wall-fall states; 1.2e-4 without)
+    but still not the same shares: gravity shares differ by up to 3.9 % of M g (9.6 %
+    without), braking shares by 4.6 % of k M |sdot0| (17.7 % without): with 4 limbs the 12
+    gravity-force components meet 6 rows (eq. 22, 22'), so 6 directions stay free to the
+    tie-break; "vertex" stays the default.
     """
 
     polytope_method: str = "closed_form"
@@ -75,7 +78,7 @@ class PlannerConfig:
     lmpc: LmpcConfig = field(default_factory=LmpcConfig)
     lmpc_mode: str = "sequential"
     v_stop: float = PAPER_REST_SPEED_MPS
-    angular_momentum: bool = True
+    angular_momentum: bool = False
 
     def __post_init__(self):
         if self.fdqp_form not in ("hrep", "vertex"):
