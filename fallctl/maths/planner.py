@@ -36,16 +36,20 @@ class PlannerConfig:
     """Settings of the planning chain.
 
     ``polytope_method``: "closed_form" (default) or "cdd" (the paper's path);
-    ``max_condition``: largest accepted cond(J_c) [-]; ``fdqp_form``: "vertex" (default,
-    the paper's vertex weights, ~261 variables for 4 limbs) or "hrep" (the facets, 33
-    variables, FDQP 2.2 / 5.2 ms median / p99 instead of 4.3 / 24.7 ms on recorded fall
-    states). Both give the same k and the same shares except along eq. 28's flat
-    directions (at k = 0, once braking is impossible), where the tie-break differs: on the
-    paper's fall the time to rest after impact was 0.857 s with "vertex" and 0.969 s with
-    "hrep", measured with the earlier whole-body QP assembly (0.890 s with "vertex" at
-    w_alpha = 1e-4: the figure is set by the tie-break,
-    not by eq. 22-28). "vertex" stays the default until the tie-break is settled, so that
-    speed is not bought with a different answer; see `fallctl.maths.fdqp.hrep`.
+    ``max_condition``: largest accepted cond(J_c) [-]; ``fdqp_form``: "hrep" (default:
+    the facets, 33 variables for 4 limbs, `fallctl.maths.fdqp.hrep`) or "vertex" (the
+    paper's vertex weights, ~261 variables). Both are eq. 22-27 exactly and give the same
+    k and the same shares except along eq. 28's flat directions (at k = 0, once braking is
+    impossible), where their tie-breaks differ. With the whole-body QP solved exactly that
+    no longer shows in the outcome: on the paper's fall the time to rest after impact is
+    0.946 s with "hrep" and 0.942 s with "vertex" (k at the impact 30.5106297 1/s both,
+    shares within 0.1 N), and on 200 randomised wall falls (campaigns/wall_mc.yaml,
+    adaptive-mpc) both rested without a strike in 164 (one fall differing each way), with
+    26 strikes each and 179 vs 178 within the torque limits. The planning step on 69
+    recorded states x 5 took 7.0 / 11.4 / 12.6 ms (median / p99 / max) with "hrep" against
+    8.8 / 28.6 / 42 ms with "vertex" (5 of 345 steps over the 15 ms period, 0 with
+    "hrep"); with OSQP's inexact whole-body QP the tie-break had moved the paper's time to
+    rest from 0.857 to 0.969 s, hence the earlier "vertex" default.
     ``lmpc_mode``: "sequential", "threads" or "stacked"; ``v_stop`` [m/s]: the stopping
     criterion (paper: 1 cm/s).
     ``angular_momentum`` (default false, the paper's method): fallctl's extension beyond
@@ -68,13 +72,13 @@ class PlannerConfig:
     but still not the same shares: gravity shares differ by up to 3.9 % of M g (9.6 %
     without), braking shares by 4.6 % of k M |sdot0| (17.7 % without): with 4 limbs the 12
     gravity-force components meet 6 rows (eq. 22, 22'), so 6 directions stay free to the
-    tie-break; "vertex" stays the default.
+    tie-break (see ``fdqp_form`` for why that no longer moves the outcome).
     """
 
     polytope_method: str = "closed_form"
     max_condition: float = DEFAULT_MAX_CONDITION
     fdqp: FdqpConfig = field(default_factory=FdqpConfig)
-    fdqp_form: str = "vertex"
+    fdqp_form: str = "hrep"
     lmpc: LmpcConfig = field(default_factory=LmpcConfig)
     lmpc_mode: str = "sequential"
     v_stop: float = PAPER_REST_SPEED_MPS
