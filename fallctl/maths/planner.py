@@ -66,7 +66,7 @@ class PlannerConfig:
     or head strikes), but 21 falls against 10 never got below the 1 cm/s rest speed within
     3 s (most creeping at 1-3 cm/s: the task damping L to zero competes with the CoM
     task's hold), so success fell from 73.5 % to 65.5 % (paired difference 8.0 %, 95 %
-    Newcombe 2.5-13.5 %). On the 11 scenarios it turned the trunk less in 11 of 11 and
+    Newcombe 2.5-13.5 %). On the 11 scenarios it turned the trunk less in 10 of 11 and
     both variants rested without a strike in 9 of 11. With the moment rows the two FDQP
     forms find the same k (1.1e-6 relative, 65 recorded wall-fall states; 1.2e-4 without)
     but still not the same shares: gravity shares differ by up to 3.9 % of M g (9.6 %
