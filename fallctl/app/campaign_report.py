@@ -18,7 +18,7 @@ from pathlib import Path
 from fallctl.app.campaign_plots import plot_ecdfs, plot_outcome_maps
 from fallctl.app.campaign_spec import CampaignSpec
 from fallctl.app.report_plots import ordered
-from fallctl.app.report_render import render_html, render_markdown
+from fallctl.app.report_render import write_pages
 from fallctl.app.stats import paired_difference, wilson_interval
 from fallctl.app.variants import split_label
 
@@ -188,10 +188,7 @@ def write_campaign_report(
     plots = plot_ecdfs(out, rows)
     plots.update(plot_outcome_maps(out, rows, list(spec.vary)))
     blocks = report_blocks(spec, rows, worst, plots, out)
-    md, page = out / "report.md", out / "report.html"
-    md.write_text(render_markdown(blocks))
-    page.write_text(render_html(blocks, f"fallctl campaign {spec.name}"))
-    return {"report.md": md, "report.html": page, **plots}
+    return write_pages(out, blocks, f"fallctl campaign {spec.name}", plots)
 
 
 __all__ = [

@@ -232,9 +232,7 @@ def _plot_gravity_shares(plt, logs: LogDict, impact_time, title: str):
         for limb, style in (("rh", "C1"), ("rf", "C0")):
             k = LIMB_NAMES.index(limb)
             ax.step(t, gravity[:, k, i], where="post", color=style, label=f"-M g_{limb}")
-        support = np.zeros(len(t))
-        for k in range(len(LIMB_NAMES)):
-            support += gravity[:, k, i]
+        support = gravity[:, :, i].sum(axis=1)
         ax.step(t, support, where="post", color="k", lw=1.5, label="-M g (sum)")
         ax.set_ylabel(f"{'xyz'[i]} [N]")
         ax.grid(alpha=0.3)

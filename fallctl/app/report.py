@@ -21,7 +21,7 @@ from fallctl.app.report_plots import (
     plot_peak_hand_forces,
     plot_torque_heatmap,
 )
-from fallctl.app.report_render import render_html, render_markdown
+from fallctl.app.report_render import render_html, render_markdown, write_pages
 from fallctl.model.spec import FEET, HANDS, STRIKE_GROUPS
 
 LEADING = ("scenario", "controller", "run", "status", "error", "sim_time_s", "wall_time_s")
@@ -276,11 +276,7 @@ def write_report(out_dir: str | Path, rows: list[dict] | None = None) -> dict[st
     plots["peak hand force"] = plot_peak_hand_forces(out, rows)
     plots["torque ratio heat map"] = plot_torque_heatmap(out, rows)
     blocks = report_blocks(out, rows, settings, plots)
-    md = out / "report.md"
-    md.write_text(render_markdown(blocks))
-    page = out / "report.html"
-    page.write_text(render_html(blocks, "fallctl comparison"))
-    return {"report.md": md, "report.html": page, **plots}
+    return write_pages(out, blocks, "fallctl comparison", plots)
 
 
 __all__ = [

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import html
 import re
+from pathlib import Path
 
 
 def _md_cell(text: str) -> str:
@@ -85,7 +86,19 @@ def render_html(blocks: list[tuple], title: str) -> str:
     return "\n".join(out) + "\n"
 
 
+def write_pages(out: Path, blocks: list[tuple], title: str, plots: dict) -> dict[str, Path]:
+    """Write ``blocks`` as ``out/report.md`` and ``out/report.html`` (titled ``title``).
+
+    Returns the written paths by name, the pages and then ``plots``.
+    """
+    md, page = out / "report.md", out / "report.html"
+    md.write_text(render_markdown(blocks))
+    page.write_text(render_html(blocks, title))
+    return {"report.md": md, "report.html": page, **plots}
+
+
 __all__ = [
+    "write_pages",
     "render_html",
     "render_markdown",
 ]

@@ -33,7 +33,7 @@ import daqp
 import numpy as np
 from pydrake.solvers import MathematicalProgram
 
-__all__ = ["DenseQpResult", "QpMatrices", "daqp_solve", "program_matrices"]
+__all__ = ["DenseQpResult", "ProgramReader", "QpMatrices", "daqp_solve", "program_matrices"]
 
 # DAQP treats a bound at or beyond this magnitude as absent.
 _DAQP_INF = 1e30
@@ -75,6 +75,69 @@ class DenseQpResult:
     iterations: int
 
 
+class ProgramReader:
+    """The QP of a built ``prog``, read as often as its coefficients change.
+
+    Which variables each cost and constraint binds is looked up once, here (0.28 ms of
+    the 0.7 ms DAQP solve of a whole-body QP tick when done per tick); :meth:`matrices`
+    then reads the current coefficients (0.10 ms), so a program updated in place is read
+    in place every tick.
+
+    Raises
+    ------
+    ValueError
+        If the program has a cost or constraint that is not linear or quadratic.
+    """
+
+    def __init__(self, prog: MathematicalProgram):
+        supported = (
+            len(prog.quadratic_costs())
+            + len(prog.linear_costs())
+            + len(prog.linear_constraints())
+            + len(prog.linear_equality_constraints())
+            + len(prog.bounding_box_constraints())
+        )
+        if supported != len(prog.GetAllCosts()) + len(prog.GetAllConstraints()):
+            raise ValueError("program_matrices: only linear/quadratic costs and linear constraints")
+        self.n = prog.num_vars()
+
+        def bound(bindings):
+            return [
+                (b.evaluator(), np.asarray(prog.FindDecisionVariableIndices(b.variables())))
+                for b in bindings
+            ]
+
+        self._quadratic = bound(prog.quadratic_costs())
+        self._linear = bound(prog.linear_costs())
+        self._boxes = bound(prog.bounding_box_constraints())
+        self._rows = bound(prog.linear_constraints() + prog.linear_equality_constraints())
+
+    def matrices(self) -> QpMatrices:
+        """The program's QP with its coefficients as they are now."""
+        n = self.n
+        Q, b = np.zeros((n, n)), np.zeros(n)
+        for e, i in self._quadratic:
+            Q[np.ix_(i, i)] += e.Q()
+            b[i] += e.b()
+        for e, i in self._linear:
+            b[i] += e.a()
+        x_lower, x_upper = np.full(n, -np.inf), np.full(n, np.inf)
+        for e, i in self._boxes:
+            x_lower[i] = np.maximum(x_lower[i], e.lower_bound())
+            x_upper[i] = np.minimum(x_upper[i], e.upper_bound())
+        rows, lower, upper = [], [], []
+        for e, i in self._rows:
+            A = np.zeros((e.num_constraints(), n))
+            A[:, i] = e.GetDenseA()
+            rows.append(A)
+            lower.append(e.lower_bound())
+            upper.append(e.upper_bound())
+        A = np.vstack(rows) if rows else np.zeros((0, n))
+        lo = np.concatenate(lower) if lower else np.zeros(0)
+        hi = np.concatenate(upper) if upper else np.zeros(0)
+        return QpMatrices(0.5 * (Q + Q.T), b, x_lower, x_upper, A, lo, hi)
+
+
 def program_matrices(prog: MathematicalProgram) -> QpMatrices:
     """The QP of ``prog``: its quadratic and linear costs, linear rows and variable boxes.
 
@@ -83,49 +146,21 @@ def program_matrices(prog: MathematicalProgram) -> QpMatrices:
     ValueError
         If the program has a cost or constraint that is not linear or quadratic.
     """
-    n = prog.num_vars()
-    supported = (
-        len(prog.quadratic_costs())
-        + len(prog.linear_costs())
-        + len(prog.linear_constraints())
-        + len(prog.linear_equality_constraints())
-        + len(prog.bounding_box_constraints())
-    )
-    if supported != len(prog.GetAllCosts()) + len(prog.GetAllConstraints()):
-        raise ValueError("program_matrices: only linear/quadratic costs and linear constraints")
-    Q, b = np.zeros((n, n)), np.zeros(n)
-    for binding in prog.quadratic_costs():
-        i = prog.FindDecisionVariableIndices(binding.variables())
-        Q[np.ix_(i, i)] += binding.evaluator().Q()
-        b[i] += binding.evaluator().b()
-    for binding in prog.linear_costs():
-        b[prog.FindDecisionVariableIndices(binding.variables())] += binding.evaluator().a()
-    x_lower, x_upper = np.full(n, -np.inf), np.full(n, np.inf)
-    for binding in prog.bounding_box_constraints():
-        i = prog.FindDecisionVariableIndices(binding.variables())
-        x_lower[i] = np.maximum(x_lower[i], binding.evaluator().lower_bound())
-        x_upper[i] = np.minimum(x_upper[i], binding.evaluator().upper_bound())
-    rows, lower, upper = [], [], []
-    for binding in prog.linear_constraints() + prog.linear_equality_constraints():
-        e = binding.evaluator()
-        A = np.zeros((e.num_constraints(), n))
-        A[:, prog.FindDecisionVariableIndices(binding.variables())] = e.GetDenseA()
-        rows.append(A)
-        lower.append(e.lower_bound())
-        upper.append(e.upper_bound())
-    A = np.vstack(rows) if rows else np.zeros((0, n))
-    lo = np.concatenate(lower) if lower else np.zeros(0)
-    hi = np.concatenate(upper) if upper else np.zeros(0)
-    return QpMatrices(0.5 * (Q + Q.T), b, x_lower, x_upper, A, lo, hi)
+    return ProgramReader(prog).matrices()
 
 
-def daqp_solve(prog: MathematicalProgram, x_start=None, **settings) -> DenseQpResult:
+def daqp_solve(
+    prog: MathematicalProgram | ProgramReader, x_start=None, **settings
+) -> DenseQpResult:
     """Solve the convex QP ``prog`` with DAQP, warm-started at ``x_start``.
 
-    ``settings`` go to DAQP (e.g. ``primal_tol``, ``iter_limit``). A failed solve is a
-    result (``success`` False, ``status`` the exit's name), never an exception.
+    ``prog``: the program, or a :class:`ProgramReader` of it kept across solves (a program
+    solved every tick). ``settings`` go to DAQP (e.g. ``primal_tol``, ``iter_limit``). A
+    failed solve is a result (``success`` False, ``status`` the exit's name), never an
+    exception.
     """
-    m = program_matrices(prog)
+    reader = prog if isinstance(prog, ProgramReader) else ProgramReader(prog)
+    m = reader.matrices()
     upper = np.clip(np.concatenate([m.x_upper, m.upper]), -_DAQP_INF, _DAQP_INF)
     lower = np.clip(np.concatenate([m.x_lower, m.lower]), -_DAQP_INF, _DAQP_INF)
     sense = np.where(lower == upper, _EQUALITY, 0).astype(np.intc)

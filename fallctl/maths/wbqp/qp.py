@@ -60,7 +60,7 @@ import numpy as np
 from pydrake.solvers import ClarabelSolver, MathematicalProgram, OsqpSolver, SolverOptions
 
 from fallctl.errors import NonFiniteInputError, WbqpInputError
-from fallctl.maths.dense_qp import daqp_solve
+from fallctl.maths.dense_qp import ProgramReader, daqp_solve
 from fallctl.maths.polytope.friction import friction_pyramid_edges
 from fallctl.maths.wbqp.config import WbqpConfig
 from fallctl.maths.wbqp.program import WbqpProgram, failure_reason
@@ -380,7 +380,9 @@ class WholeBodyQP:
     def _run_solver(self, prog: WbqpProgram, x_start):
         """(success, x, status) of the configured solver on ``prog`` from ``x_start``."""
         if self.config.solver == "daqp":
-            r = daqp_solve(prog.prog, x_start)
+            if prog.reader is None:
+                prog.reader = ProgramReader(prog.prog)  # once per program: its bindings
+            r = daqp_solve(prog.reader, x_start)
             if r.success or "Infeasible" in r.status:
                 return r.success, r.x, r.status
             # A nearly singular program (IMPACT drops every task but the gains': Hessian

@@ -123,8 +123,9 @@ def eliminate_dynamics(H, c, force_of_x):
 def angular_momentum_task(cfg, L_ref, L, A_L, Adot_L_v):
     """The centroidal angular-momentum task as (J_t, a_t, w): w |A_L qddot - a_t|^2.
 
-    Euler's equation, which the paper leaves out, as a task on the robot's rate of L about
-    its CoM: dL/dt = A_L qddot + Adot_L v is driven to kd (L_ref - L), so
+    Euler's equation, which the paper leaves out, as one more term of eq. 1's task sum
+    sum_k w_k |E_k|^2, on the robot's rate of L about its CoM: dL/dt = A_L qddot + Adot_L v
+    is driven to kd (L_ref - L), so
     a_t = kd (L_ref - L) - Adot_L v [N m], with kd = ``cfg.angular_momentum_kd`` [1/s]
     and w = ``cfg.w_angular_momentum`` [(N m)^-2]. ``L``, ``L_ref`` (3,) [kg m^2/s],
     ``A_L`` (3, nv), ``Adot_L_v`` (3,) [N m] (the snapshot's, from the plant's bias term).
