@@ -234,3 +234,30 @@ def test_variants_are_columns_and_their_overrides_reach_the_runs(tmp_path, ray_c
         + ["--out", str(out)]
     )
     assert rc == 2 and "--variants.x" in stderr and "duration_sec" in stderr
+
+
+def test_robots_side_by_side_run_each_scenario_once_per_robot(tmp_path, ray_cluster):
+    """Two robots in one comparison: every scenario once per robot, named
+    <scenario>@<robot>, each run on its own robot (its own joints' torque columns)."""
+    short = tmp_path / "short.yaml"
+    short.write_text("name: short\nduration_s: 0.05\n")
+    out = tmp_path / "out"
+    rc, stdout, _ = run_cli(
+        ["compare", "--scenarios", str(short), "--controllers", "pd", "--jobs", "2"]
+        + ["--no-replay", "--out", str(out), "--robot", "hrp4_class", "g1"]
+    )
+    assert rc == 0, stdout
+    rows = {r["scenario"]: r for r in read_metrics_csv(out / "metrics.csv")}
+    assert set(rows) == {"short@hrp4_class", "short@g1"}
+    n_joints = {
+        s: len([k for k, v in r.items() if k.startswith("torque_ratio_") and v is not None])
+        for s, r in rows.items()
+    }
+    assert n_joints == {"short@hrp4_class": 34, "short@g1": 29}
+    assert {r["robot"] for r in rows.values()} == {"hrp4_class", "g1"}
+    assert json.loads((out / "compare.json").read_text())["robots"] == ["hrp4_class", "g1"]
+    assert "short@g1" in (out / "report.md").read_text()
+    rc, _, stderr = run_cli(
+        ["compare", "--scenarios", str(short), "--robot", "g1", "g1", "--out", str(out)]
+    )
+    assert rc == 2 and "g1 more than once" in stderr

@@ -1,7 +1,7 @@
 """The ``fallctl`` command line.
 
 fallctl simulate [--robot NAME|PATH] [--scenario FILE] [--controller NAME] [--out DIR]
-fallctl compare [--robot NAME|PATH] [--scenarios ...] [--controllers ...] [--out DIR] [--jobs N]
+fallctl compare [--robot NAME|PATH ...] [--scenarios ...] [--controllers ...] [--out DIR] [--jobs N]
 fallctl campaign SPEC.yaml [--out DIR] [--samples N] [--address ADDR] [--resume] [--jobs N]
 fallctl model-info [--robot NAME|PATH] [--json]
 fallctl build-model [PATH]
@@ -246,7 +246,13 @@ def build_parser() -> argparse.ArgumentParser:
         "L='{planner.angular_momentum: true}': every controller once per variant, "
         "column <controller>@<variant>",
     )
-    _add_robot_option(p)
+    p.add_argument(
+        "--robot",
+        nargs="+",
+        metavar="NAME|PATH",
+        help="robot names or robot files (default: each scenario's); several run side by "
+        "side, every scenario once per robot as <scenario>@<robot>",
+    )
     p.set_defaults(func=_cmd_compare)
 
     p = sub.add_parser("campaign", help="every controller on sampled falls, on Ray, resumable")

@@ -11,6 +11,10 @@ and writes, under ``out_dir``::
     compare.json                the settings and the scenarios' descriptions
     report.md, report.html      the table and the plots (see :mod:`fallctl.report`)
 
+Several robots run side by side: each scenario once per robot, named
+``<scenario>@<robot>`` (the robot file's ``name``), so the report's table puts the robots'
+rows of one scenario together.
+
 A run that raises, or whose worker dies, becomes a row with status "error" and its
 message; the others go on. The workers write the run folders: on a cluster of several
 machines ``out_dir`` must be on a file system they share.
@@ -23,7 +27,7 @@ import logging
 import sys
 import time
 import traceback
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -33,6 +37,7 @@ from fallctl.app.runs import exception_message, fall_row
 from fallctl.app.scenario_files import resolve_controllers, resolve_scenarios
 from fallctl.app.variants import apply_variant, arm_labels, split_label
 from fallctl.errors import FallctlError
+from fallctl.model.robot_file import load_robot
 
 DEFAULT_OUT = Path("out") / "compare"
 
@@ -56,6 +61,7 @@ class RunSpec:
     replay: bool = True
     robot: str | None = None
     overrides: dict | None = None
+    robot_name: str | None = None
 
     @property
     def key(self) -> str:
@@ -66,6 +72,7 @@ class RunSpec:
 def _base_row(spec: RunSpec) -> dict:
     row = {"scenario": spec.scenario, "controller": spec.controller, "run": spec.key}
     variant = split_label(spec.controller)[1]
+    row |= {"robot": spec.robot_name} if spec.robot_name else {}
     return row | ({"variant": variant} if variant else {})
 
 
@@ -148,7 +155,7 @@ def run_comparison(
     replay: bool = True,
     progress: bool = True,
     worker: Callable[[RunSpec], dict] = run_one,
-    robot: str | None = None,
+    robot: str | Sequence[str] | None = None,
     variants: dict[str, dict] | None = None,
 ) -> list[dict]:
     """Run every (scenario, controller) pair and write the CSV, the report and the runs.
@@ -175,7 +182,8 @@ def run_comparison(
     worker
         The function that runs one :class:`RunSpec` (tests substitute it).
     robot
-        The robot of every run (name or robot file); None: each scenario's.
+        The robot of every run (name or robot file); None: each scenario's. Several:
+        every scenario once per robot, as ``<scenario>@<robot name>``.
     variants
         ``{name: {dotted key: value}}`` (:func:`fallctl.app.variants.parse_variants`):
         every controller runs once per variant, column ``<controller>@<variant>``.
@@ -196,21 +204,25 @@ def run_comparison(
     out.mkdir(parents=True, exist_ok=True)
     variants = variants or {}
     arms = arm_labels(controllers, variants)
+    robots = _robots_by_name(robot)
     specs = [
         RunSpec(
-            name,
+            label,
             str(path),
             c,
-            str(out / f"{name}__{c}"),
+            str(out / f"{label}__{c}"),
             duration_s,
             replay,
-            robot,
+            robot_arg,
             variants.get(split_label(c)[1]),
+            robot_name,
         )
         for name, path in named
+        for robot_name, robot_arg in robots
+        for label in [name if len(robots) == 1 else f"{name}@{robot_name}"]
         for c in arms
     ]
-    _write_settings(out, named, arms, duration_s, jobs, variants)
+    _write_settings(out, named, arms, duration_s, jobs, variants, [n for n, _ in robots])
     if progress:
         print(
             f"fallctl compare: {len(specs)} runs ({len(named)} scenarios x "
@@ -244,7 +256,25 @@ def run_comparison(
     return rows
 
 
-def _write_settings(out: Path, named, controllers, duration_s, jobs, variants) -> None:
+def _robots_by_name(robot: str | Sequence[str] | None) -> list[tuple[str | None, str | None]]:
+    """The comparison's robots as ``[(robot name, robot argument)]``.
+
+    One entry (name None: each scenario's robot) or one per robot, named by its robot
+    file's ``name``; two robots of one name are refused (their runs would share folders).
+    """
+    if robot is None or isinstance(robot, str):
+        return [(load_robot(robot).name if robot else None, robot)]
+    if not robot:
+        raise FallctlError("--robot: give at least one robot name or robot file")
+    pairs = [(load_robot(r).name, r) for r in robot]
+    names = [n for n, _ in pairs]
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise FallctlError(f"--robot: robots named {', '.join(twice)} more than once")
+    return pairs
+
+
+def _write_settings(out: Path, named, controllers, duration_s, jobs, variants, robots) -> None:
     from fallctl.config import load_scenario
 
     scenarios = []
@@ -264,6 +294,7 @@ def _write_settings(out: Path, named, controllers, duration_s, jobs, variants) -
         "duration_s": duration_s,
         "jobs": jobs,
         "variants": variants,
+        "robots": robots,
     }
     (out / "compare.json").write_text(json.dumps(settings, indent=2) + "\n")
 
