@@ -122,6 +122,8 @@ NON_NEGATIVE = [
     "push.start_s",
     "contact.dissipation_s_per_m",
     "wbqp.servo_velocity_jump",
+    "controller.w_posture_impact",
+    "controller.impact_velocity_jump",
 ]
 
 

@@ -132,6 +132,17 @@ def test_impact_keeps_only_the_gain_minimisation():
     assert plan.adaptive
     assert t.com is None and t.q_ref is None and t.w_qddot == 0.0
     assert t.w_gain == CFG.w_gain
+    assert t.servo_velocity_jump is None  # the configured band
+
+
+def test_impact_posture_and_band_are_one_key_away():
+    """fallctl's departure from section VI: the impact phase may keep a posture task on
+    q_impact and bound its servo commands over a wider velocity band."""
+    cfg = ControllerConfig(w_posture_impact=30.0, impact_velocity_jump=8.0)
+    plan = phase_tasks(IMPACT, cfg, q_init=Q_INIT, q_impact=Q_IMPACT, com_now=S_NOW)
+    t = plan.tasks
+    assert plan.adaptive and t.com is None and t.q_ref is Q_IMPACT
+    assert (t.w_posture, t.w_gain, t.servo_velocity_jump) == (30.0, cfg.w_gain, 8.0)
 
 
 def test_track_follows_the_plan_or_damps_the_com():

@@ -4,6 +4,8 @@ A joint is integrated by hand over one control period at the servo's 1 ms, its v
 jumping in the middle as at a hand impact, under the gains the whole-body QP chooses.
 """
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -112,3 +114,23 @@ def test_velocity_jump_within_the_interval(delta_v):
         assert not in_band
         np.testing.assert_allclose(B, qp.B_max[0], rtol=1e-4)  # the tick allows B_max ...
         assert peak > 1.6  # ... and the jump takes the command to 1.7 tau_max
+
+
+def test_a_tick_band_overrides_the_configs():
+    """Tasks.servo_velocity_jump (the impact phase's band) replaces the config's in the
+    rows and in the clipping: a QP configured with no band, given 2.5 rad/s for its tick,
+    damps to the same ceiling tau_max / (|qdot| + 2.5) as one configured with 2.5."""
+    tau_max, inertia, qdot0 = 10.0, 0.05, 0.3
+    q0 = np.array([0.0])
+    tasks = Tasks(q_ref=q0, w_posture=1.0, posture_kp=0.0, posture_kd=2000.0)
+    args = (np.array([[inertia]]), np.zeros(1), q0, np.array([qdot0]), [])
+    configured = _one_compliant_joint(2.5, tau_max, inertia).solve(
+        *args, tasks, adaptive=True, q_gain_ref=q0
+    )
+    overridden = _one_compliant_joint(0.0, tau_max, inertia).solve(
+        *args, dataclasses.replace(tasks, servo_velocity_jump=2.5), adaptive=True, q_gain_ref=q0
+    )
+    assert configured.success and overridden.success
+    np.testing.assert_allclose(overridden.B, tau_max / (qdot0 + 2.5), rtol=1e-4)
+    np.testing.assert_allclose(overridden.B, configured.B, rtol=1e-6)
+    np.testing.assert_allclose(overridden.K, configured.K, atol=1e-9)

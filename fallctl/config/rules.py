@@ -48,12 +48,14 @@ POSITIVE_KEYS = (
     "pd.damping_ratio",
     "pd.low_saturation_error_rad",
 )
-# Keys whose value must be >= 0.
+# Keys whose value must be >= 0 (None: not set).
 NON_NEGATIVE_KEYS = (
     "push.force_N",
     "push.start_s",
     "contact.dissipation_s_per_m",
     "wbqp.servo_velocity_jump",
+    "controller.w_posture_impact",
+    "controller.impact_velocity_jump",
 )
 VECTOR_KEYS = ("push.direction", "push.point_m")
 PERIOD_KEYS = ("control_period_s", "mpc_period_s")
@@ -104,7 +106,8 @@ def check_signs(scenario) -> None:
         if not value_at(scenario, key) > 0:
             _fail(scenario, f"{key} = {value_at(scenario, key)} must be > 0")
     for key in NON_NEGATIVE_KEYS:
-        if not value_at(scenario, key) >= 0:
+        value = value_at(scenario, key)
+        if value is not None and not value >= 0:
             _fail(scenario, f"{key} = {value_at(scenario, key)} must be >= 0")
 
 

@@ -49,6 +49,19 @@ class ControllerConfig:
     posture under the push (the paper assumes the pre-impact phase done; at the default
     25 / 10 the hips yielded 15 deg) and the rest posture still (at 25 / 10 the arms'
     yaw and roll and the body's lateral sway drifted at 1-2 cm/s).
+    ``w_posture_impact`` and ``impact_velocity_jump`` [rad/s]: fallctl's departure from
+    the impact phase of section VI, off by default (0 and None: "all tasks are removed but
+    the minimisation of the stiffness and damping", with the configured servo band). A
+    positive weight keeps the posture task on q_impact in IMPACT; a band bounds its servo
+    commands for larger velocity jumps. Why they exist (Unitree G1, paper's wall fall,
+    3 s): with the paper's impact phase the G1's elbows get K = B = 0 at the impact and
+    fold at 12-20 rad/s, through 100 deg in 0.15 s (its arms' reflected inertia is about
+    1/400 of the HRP-4-class's), and the robot slides down the wall with trunk and head
+    strikes. A posture task in IMPACT (weight 30) holds it (no strike, at rest 1.68 s
+    after impact) but the wrists' and elbows' commands reach 2.1x their limits in the
+    first 5 ms, as their velocities jump by 5-7 rad/s; bounding them over an 8 rad/s band
+    keeps 1.37x and the strikes come back. The HRP-4-class fall barely moves either way
+    (at rest 0.920-0.960 s against 0.946 s, torque ratio 0.79-1.04).
     ``w_posture_track`` / ``w_posture_rest``: posture weight in TRACK ("relatively low",
     here against the CoM task's 10) and in REST ("increased"). At 1 the robot on a
     vertical wall rolled sideways at 1-3 cm/s under the re-anchored plans and never
@@ -65,6 +78,8 @@ class ControllerConfig:
     w_posture_pre: float = 1.0
     posture_kp_pre: float = 400.0
     posture_kd_pre: float = 40.0
+    w_posture_impact: float = 0.0
+    impact_velocity_jump: float | None = None
     w_posture_track: float = 3.0
     w_posture_rest: float = 10.0
     w_com: float = 10.0
@@ -216,7 +231,25 @@ def phase_tasks(
     if phase == IMPACT:
         # "All tasks are removed but the minimisation of the stiffness and damping"
         # (section VI): the acceleration regulariser too, the contacts stay.
-        return PhaseTasks(Tasks(w_gain=config.w_gain, w_qddot=0.0), adaptive=True)
+        if config.w_posture_impact > 0.0:
+            return PhaseTasks(
+                Tasks(
+                    q_ref=q_impact,
+                    w_posture=config.w_posture_impact,
+                    w_gain=config.w_gain,
+                    w_qddot=0.0,
+                    servo_velocity_jump=config.impact_velocity_jump,
+                ),
+                adaptive=True,
+            )
+        return PhaseTasks(
+            Tasks(
+                w_gain=config.w_gain,
+                w_qddot=0.0,
+                servo_velocity_jump=config.impact_velocity_jump,
+            ),
+            adaptive=True,
+        )
     if phase == TRACK:
         return _track_tasks(config, q_impact, com_now, com_ref)
     return _rest_tasks(config, rest, com_ref)

@@ -276,7 +276,7 @@ class WholeBodyQP:
             self.K_max,
             self.B_max,
             self.joint_v_index,
-            (self.config.control_dt, self.config.servo_velocity_jump),
+            (self.config.control_dt, self._band(tasks)),
         )
         lam = LAMBDA_SCALE * xs[layout.i_lambda]
         forces = [tick.generators[i] @ lam[4 * i : 4 * i + 4] for i in range(len(points))]
@@ -302,6 +302,11 @@ class WholeBodyQP:
             x=xs.copy(),
         )
 
+    def _band(self, tasks: Tasks) -> float:
+        """The servo bound's velocity band [rad/s]: the tick's, else the config's."""
+        band = tasks.servo_velocity_jump
+        return self.config.servo_velocity_jump if band is None else band
+
     def _assemble(self, layout, H, c, q_joints, v_joints, points, tasks, q_gain_ref, com):
         """Steps 1-5 of ``steps``: scaling, torque map, dynamics elimination, cost."""
         cfg, jv = self.config, self.joint_v_index
@@ -323,7 +328,7 @@ class WholeBodyQP:
         add_regularisation(
             Q, layout, tau_of_x, self.tau_max, weights, scaling, self.K_max, self.B_max
         )
-        rows = None if scaling is None else gain_rows(scaling, v_S, cfg)
+        rows = None if scaling is None else gain_rows(scaling, v_S, cfg, self._band(tasks))
         return TickTerms(
             scaling,
             e_S,

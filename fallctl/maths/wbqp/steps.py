@@ -225,11 +225,11 @@ class TickTerms:
     torque_rows: np.ndarray | None = None
 
 
-def gain_rows(scaling: GainScaling, v_S, cfg) -> np.ndarray:
+def gain_rows(scaling: GainScaling, v_S, cfg, delta_v: float) -> np.ndarray:
     """The compliant joints' torque rows A [k; b] <= 1 over the coming servo interval.
 
     ``servo_bound.interval_rows`` at this tick's scaling and velocities ``v_S`` [rad/s],
-    over ``cfg.control_dt`` [s] with the band ``cfg.servo_velocity_jump`` [rad/s]: the
+    over ``cfg.control_dt`` [s] with the band ``delta_v`` [rad/s]: the
     PD law K e - B qdot within the torque limits from the tick to the next one, not only
     at the tick (eq. 1's bound, extended).
     """
@@ -240,7 +240,7 @@ def gain_rows(scaling: GainScaling, v_S, cfg) -> np.ndarray:
         scaling.v_hat,
         v_S,
         cfg.control_dt,
-        cfg.servo_velocity_jump,
+        delta_v,
     )
 
 

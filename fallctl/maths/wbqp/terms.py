@@ -32,7 +32,8 @@ class Tasks:
     posture reference over the joints or None; ``L_ref`` [kg m^2/s]: the centroidal
     angular momentum's target (zero: damp L), or None for no such task (fallctl's
     extension, :func:`fallctl.maths.wbqp.steps.angular_momentum_task`); weights and
-    posture gains [1/s^2], [1/s] override the config's.
+    posture gains [1/s^2], [1/s] override the config's; ``servo_velocity_jump`` [rad/s]
+    overrides the band of the servo bound (the impact phase's larger one).
     """
 
     com: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
@@ -44,6 +45,7 @@ class Tasks:
     posture_kd: float | None = None
     w_qddot: float | None = None
     L_ref: np.ndarray | None = None
+    servo_velocity_jump: float | None = None
 
 
 @dataclass(frozen=True)
