@@ -173,12 +173,23 @@ def test_a_sample_sets_its_keys_and_list_items():
         ({"sampler": "halton"}, "sampler 'halton' is not one of random, sobol, latin"),
         ({"sampels": 3}, "unknown campaign key 'sampels'"),
         ({"base": "wal_fall"}, "unknown scenario 'wal_fall'"),
+        ({"robot": "g2"}, "unknown robot 'g2'; known robots:"),
     ],
 )
 def test_bad_specs_are_named_errors(change, message):
     with pytest.raises(CampaignError, match=None) as info:
         parse_campaign_spec(json.loads(json.dumps(SPEC)) | change)
     assert message in str(info.value)
+
+
+def test_a_campaign_on_another_robot_takes_its_scene_defaults():
+    """robot: g1 loads the base on the G1, with the G1's wall distance and push point
+    (its robot file's scene) where the base does not set them."""
+    g1 = parse_campaign_spec(json.loads(json.dumps(SPEC)) | {"robot": "g1"}).base_scenario()
+    hrp4 = parse_campaign_spec(json.loads(json.dumps(SPEC))).base_scenario()
+    assert g1.robot == "g1" and hrp4.robot in (None, "", "hrp4_class")
+    assert g1.wall.distance_m == 0.75 and hrp4.wall.distance_m == 0.9
+    assert g1.push.point_m != hrp4.push.point_m
 
 
 def test_cli_errors_come_before_any_run(tmp_path):

@@ -34,7 +34,7 @@ from fallctl.app.scenario_files import resolve_controllers, resolve_scenarios
 from fallctl.app.scenario_keys import check_key
 from fallctl.app.variants import arm_labels, parse_variants
 from fallctl.config import Scenario, load_scenario, typed_value
-from fallctl.errors import CampaignError, ScenarioError
+from fallctl.errors import CampaignError, ModelError, ScenarioError
 
 SAMPLERS = ("random", "sobol", "latin")
 KINDS = ("uniform", "normal", "loguniform")
@@ -73,7 +73,10 @@ class CampaignSpec:
     ``max_torque_ratio`` [1] the peak |tau_cmd| / tau_max a successful run stays within;
     ``worst_cases`` the number of worst (sample, controller) runs the report lists, each
     with a replayable scenario file; ``variants`` named scenario overrides
-    (:mod:`fallctl.app.variants`), each crossed with every controller.
+    (:mod:`fallctl.app.variants`), each crossed with every controller; ``robot`` the robot
+    of every run (a name of ``models/`` or a robot file; None: the base scenario's), whose
+    robot file's scene defaults (wall distance, push point) apply where the base does not
+    set them.
     """
 
     name: str
@@ -87,11 +90,12 @@ class CampaignSpec:
     max_torque_ratio: float = 1.0
     worst_cases: int = 10
     variants: dict[str, dict] = field(default_factory=dict)
+    robot: str | None = None
 
     def base_scenario(self) -> Scenario:
-        """The base scenario, loaded (a name of ``scenarios/`` or a file path)."""
+        """The base scenario, loaded (a name of ``scenarios/`` or a file path) on ``robot``."""
         ((_, path),) = resolve_scenarios([self.base])
-        return load_scenario(path)
+        return load_scenario(path, robot=self.robot)
 
     def as_dict(self) -> dict:
         """Plain data (YAML / JSON), loadable again by :func:`parse_campaign_spec`."""
@@ -163,6 +167,7 @@ _TOP = {
     "duration_s": float | None,
     "max_torque_ratio": float,
     "worst_cases": int,
+    "robot": str | None,
 }
 
 
@@ -216,7 +221,7 @@ def parse_campaign_spec(data, origin: str = "<spec>", samples: int | None = None
         fields["controllers"] = tuple(resolve_controllers(fields["controllers"] or None))
         spec = CampaignSpec(**fields)
         base = spec.base_scenario()
-    except ScenarioError as exc:
+    except (ScenarioError, ModelError) as exc:
         raise CampaignError(f"{origin}: {exc}") from None
     vary = data.get("vary") or {}
     if not isinstance(vary, dict):
