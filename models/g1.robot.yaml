@@ -12,6 +12,7 @@ torso: torso_link
 urdf_collisions: strip
 # The strike shapes only approximate the links and overlap at the joints.
 self_collisions: false
+shapes_visual_rgba: [0.9, 0.5, 0.15, 0.25]  # faint primitives: the mesh visuals show the links
 limbs:
   lf:
     joints: [left_hip_pitch_joint, left_hip_roll_joint, left_hip_yaw_joint, left_knee_joint,

@@ -228,6 +228,30 @@ def test_unreadable_mesh(tmp_path):
         _load(tmp_path, data)
 
 
+@pytest.mark.parametrize(
+    "key, value, message",
+    [
+        ("visual_mesh_faces", 2, r"visual_mesh_faces: 2 faces is too few .*at least 4"),
+        ("visual_mesh_faces", 1000.5, r"'visual_mesh_faces': expected an integer"),
+        ("shapes_visual_rgba", [0.9, 0.5, 0.15], r"shapes_visual_rgba: .* 4 numbers in \[0, 1\]"),
+        ("shapes_visual_rgba", [0.9, 0.5, 0.15, 1.5], r"shapes_visual_rgba: .* in \[0, 1\]"),
+    ],
+)
+def test_visual_keys_named(tmp_path, key, value, message):
+    data = _g1_data()
+    data[key] = value
+    with pytest.raises(ModelError, match=message):
+        _load(tmp_path, data)
+
+
+def test_visual_keys_default_and_reach_the_description(tmp_path):
+    assert load_robot("hrp4_class").visual_mesh_faces == 1000
+    data = _g1_data()
+    data.update(visual_mesh_faces=400, shapes_visual_rgba=[0.1, 0.2, 0.3, 0.4])
+    robot = _load(tmp_path, data)
+    assert robot.visual_mesh_faces == 400 and robot.shapes_rgba == (0.1, 0.2, 0.3, 0.4)
+
+
 def test_unreadable_urdf_and_unknown_robot(tmp_path):
     data = _hrp4_data()
     data["urdf"] = "nowhere.urdf"

@@ -18,6 +18,11 @@ from pathlib import Path
 
 from fallctl.model.spec import JointSpec, LimbSpec, RobotLookups
 
+# Visual defaults (robot file keys visual_mesh_faces, shapes_visual_rgba).
+DEFAULT_VISUAL_MESH_FACES = 1000
+MIN_VISUAL_MESH_FACES = 4  # a tetrahedron: the fewest triangles that close a volume
+DEFAULT_SHAPES_RGBA = (0.9, 0.5, 0.15, 0.6)
+
 
 # --- the file's schema (field names are the YAML keys) ---------------------------------
 @dataclass
@@ -116,7 +121,10 @@ class RobotFile:
     ``urdf_collisions``: ``keep`` or ``strip`` (drop every URDF collision element and use
     only the file's primitives: shapes and contact geometry). ``self_collisions``: false
     filters every robot-robot pair (primitives that only approximate the links would
-    touch at rest).
+    touch at rest). ``visual_mesh_faces`` [triangles]: the face budget of each visual mesh
+    converted for the replay (STL, which Drake's Meshcat does not draw, becomes a decimated
+    OBJ; at least 4). ``shapes_visual_rgba``: colour and opacity (each in [0, 1]) of the
+    primitives' illustration, e.g. a lower opacity so that mesh visuals show through.
     """
 
     name: str
@@ -136,6 +144,8 @@ class RobotFile:
     figure_joints: list[str] = field(default_factory=list)
     sketch_chains: dict[str, list[str]] = field(default_factory=dict)
     scene: SceneFile = field(default_factory=SceneFile)
+    visual_mesh_faces: int = DEFAULT_VISUAL_MESH_FACES
+    shapes_visual_rgba: list[float] = field(default_factory=lambda: list(DEFAULT_SHAPES_RGBA))
 
 
 # --- the runtime description ------------------------------------------------------------
@@ -161,7 +171,8 @@ class RobotDescription(RobotLookups):
     with effective limits (override or URDF) and reflected rotor inertia; ``limbs`` the
     four :class:`LimbSpec`; ``poses`` [rad]; ``shapes`` the primitives the plant adapter
     adds (strike shapes and contact geometry); ``add_actuators`` true when the URDF has no
-    ``<transmission>`` (Drake then creates no actuator: measured 0 for the G1).
+    ``<transmission>`` (Drake then creates no actuator: measured 0 for the G1);
+    ``visual_mesh_faces`` and ``shapes_rgba`` the robot file's visual keys.
     """
 
     name: str
@@ -183,6 +194,8 @@ class RobotDescription(RobotLookups):
     wall_distance_m: float | None = None
     push_point_m: tuple[float, float, float] | None = None
     description: str = ""
+    visual_mesh_faces: int = DEFAULT_VISUAL_MESH_FACES
+    shapes_rgba: tuple[float, float, float, float] = DEFAULT_SHAPES_RGBA
 
     @property
     def pad_geometries(self) -> set[str]:

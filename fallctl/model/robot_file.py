@@ -17,6 +17,7 @@ import yaml
 
 from fallctl.errors import ModelError
 from fallctl.model.description import (
+    MIN_VISUAL_MESH_FACES,
     AddedShape,
     LimbFile,
     RobotDescription,
@@ -82,6 +83,7 @@ def describe(rf: RobotFile, facts: UrdfFacts, source: Path) -> RobotDescription:
     for key, body in (("floating_base", rf.floating_base), ("torso", rf.torso)):
         _need_link(facts, body, key)
     _check_meshes(facts, strip=rf.urdf_collisions == "strip")
+    _check_visual_keys(rf)
     joints = _joints(rf, facts)
     names = [j.name for j in joints]
     if sorted(rf.limbs) != sorted(LIMB_NAMES):
@@ -120,6 +122,8 @@ def describe(rf: RobotFile, facts: UrdfFacts, source: Path) -> RobotDescription:
         wall_distance_m=rf.scene.wall_distance_m,
         push_point_m=tuple(push) if push is not None else None,
         description=rf.description,
+        visual_mesh_faces=rf.visual_mesh_faces,
+        shapes_rgba=tuple(float(v) for v in rf.shapes_visual_rgba),
     )
 
 
@@ -176,6 +180,17 @@ def _check_meshes(facts: UrdfFacts, strip: bool) -> None:
                 f"{', '.join(HULL_MESH_SUFFIXES)} (Drake builds no convex hull from it); "
                 "set urdf_collisions: strip and give primitive shapes"
             )
+
+
+def _check_visual_keys(rf: RobotFile) -> None:
+    if rf.visual_mesh_faces < MIN_VISUAL_MESH_FACES:
+        raise ModelError(
+            f"visual_mesh_faces: {rf.visual_mesh_faces} faces is too few for a mesh "
+            f"(at least {MIN_VISUAL_MESH_FACES})"
+        )
+    rgba = rf.shapes_visual_rgba
+    if len(rgba) != 4 or not all(0.0 <= float(v) <= 1.0 for v in rgba):
+        raise ModelError(f"shapes_visual_rgba: {rgba} must be 4 numbers in [0, 1]")
 
 
 def _joints(rf: RobotFile, facts: UrdfFacts) -> list[JointSpec]:

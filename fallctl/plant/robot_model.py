@@ -6,6 +6,11 @@ plant is finalized:
 - strips the URDF's collision geometry when the robot file asks for it (mesh collisions
   Drake cannot use: drake 1.51 refuses STL, "MakeConvexHull only applies to .obj, .vtk,
   and .gltf meshes"); mesh visuals stay;
+- when the plant has a SceneGraph, points each STL visual mesh (which Drake 1.51's Meshcat
+  does not draw) at its decimated OBJ in the mesh cache (:mod:`fallctl.plant.visual_meshes`,
+  ``visual_mesh_faces`` of the robot file). Illustration geometry takes no part in contact
+  or dynamics; a URDF with no such mesh (the HRP-4-class model's visuals are boxes,
+  capsules and spheres) is parsed from its file as before;
 - adds the robot file's primitive collision shapes and contact geometry (primitives
   because the contact model needs the patch corners anyway: the polytopes of eq. 5-13 are
   built at those corners);
@@ -33,7 +38,8 @@ from fallctl.errors import ModelError
 from fallctl.model.description import AddedShape, RobotDescription
 from fallctl.model.index import RobotIndex
 from fallctl.model.robot_file import load_robot
-from fallctl.model.urdf_facts import package_path
+from fallctl.model.urdf_facts import package_path, resolve_uri
+from fallctl.plant.visual_meshes import needs_conversion, shown_mesh
 
 _PACKAGE = re.compile(r"package://([^/\"']+)/")
 
@@ -46,17 +52,42 @@ def robot_urdf_path(robot: RobotDescription, model_path: str | Path | None = Non
     return path
 
 
-def _urdf_text(robot: RobotDescription, path: Path) -> str:
-    """The URDF text, collision elements removed and relative mesh paths made absolute."""
-    root = ET.parse(path).getroot()
+def _urdf_text(robot: RobotDescription, path: Path, root: ET.Element, shown: bool) -> str:
+    """The URDF text as the plant should parse it.
+
+    Collision elements removed if ``robot.strip_urdf_collisions``, relative mesh paths
+    made absolute and, if ``shown``, STL visual meshes replaced by their cached OBJ.
+    """
     for link in root.iter("link"):
-        for el in list(link.findall("collision")):
-            link.remove(el)
+        if robot.strip_urdf_collisions:
+            for el in list(link.findall("collision")):
+                link.remove(el)
+        if shown:
+            for mesh in _stl_visuals(link):
+                source = resolve_uri(mesh.get("filename", ""), path.parent)
+                obj = shown_mesh(source, robot.visual_mesh_faces, link.get("name", ""))
+                mesh.set("filename", _file_uri(obj))
     for mesh in root.iter("mesh"):
         name = mesh.get("filename", "")
-        if "://" not in name and not Path(name).is_absolute():
-            mesh.set("filename", str((path.parent / name).resolve()))
+        if "://" not in name:
+            mesh.set("filename", _file_uri((path.parent / name).resolve()))
     return ET.tostring(root, encoding="unicode")
+
+
+def _file_uri(path: Path) -> str:
+    # Drake refuses a bare path in a URDF parsed from a string ("URI ... is invalid when
+    # parsing a string instead of a filename"); file:// plus the path, not percent-encoded
+    # (Path.as_uri) because Drake does not decode it.
+    return f"file://{path}"
+
+
+def _stl_visuals(link: ET.Element) -> list[ET.Element]:
+    return [
+        mesh
+        for visual in link.findall("visual")
+        for mesh in visual.iter("mesh")
+        if needs_conversion(mesh.get("filename", ""))
+    ]
 
 
 def add_robot_model(
@@ -65,13 +96,21 @@ def add_robot_model(
     """Add ``robot`` to ``plant`` (not finalized); returns the URDF path loaded."""
     path = robot_urdf_path(robot, model_path)
     parser = Parser(plant)
-    text = path.read_text() if robot.strip_urdf_collisions else None
-    for package in sorted(set(_PACKAGE.findall(text or path.read_text()))):
+    text = path.read_text()
+    for package in sorted(set(_PACKAGE.findall(text))):
         if not parser.package_map().Contains(package):
             parser.package_map().Add(package, str(package_path(package)))
     try:
-        if robot.strip_urdf_collisions:
-            parser.AddModelsFromString(_urdf_text(robot, path), "urdf")
+        root = ET.fromstring(text)
+    except ET.ParseError as exc:
+        raise ModelError(f"could not load model '{path}': not valid XML: {exc}") from exc
+    # Without a SceneGraph the parser registers no geometry: nothing to convert.
+    shown = plant.geometry_source_is_registered() and any(
+        _stl_visuals(link) for link in root.iter("link")
+    )
+    try:
+        if robot.strip_urdf_collisions or shown:
+            parser.AddModelsFromString(_urdf_text(robot, path, root, shown), "urdf")
         else:
             parser.AddModels(str(path))
     except RuntimeError as exc:
@@ -82,7 +121,7 @@ def add_robot_model(
             raise ModelError(f"robot '{robot.name}': the model has no body '{body}' ({name})")
     if plant.geometry_source_is_registered():
         for shape in robot.shapes:
-            _register(plant, shape)
+            _register(plant, shape, robot.shapes_rgba)
     for limb in robot.limbs.values():
         if not plant.HasFrameNamed(limb.ee_frame):
             X_BE = RigidTransform(RollPitchYaw(limb.rpy_BE), np.asarray(limb.p_BE, float))
@@ -92,7 +131,7 @@ def add_robot_model(
     return path
 
 
-def _register(plant: MultibodyPlant, shape: AddedShape) -> None:
+def _register(plant: MultibodyPlant, shape: AddedShape, rgba) -> None:
     s = shape.size
     geometry = {
         "box": lambda: Box(*s),
@@ -104,7 +143,7 @@ def _register(plant: MultibodyPlant, shape: AddedShape) -> None:
     body = plant.GetBodyByName(shape.body)
     # The scene replaces these proximity properties with the scenario's contact model.
     plant.RegisterCollisionGeometry(body, X, geometry, shape.name, ProximityProperties())
-    plant.RegisterVisualGeometry(body, X, geometry, shape.name + "_visual", [0.9, 0.5, 0.15, 0.6])
+    plant.RegisterVisualGeometry(body, X, geometry, shape.name + "_visual", list(rgba))
 
 
 def _actuators_by_joint(plant: MultibodyPlant) -> dict[str, object]:
