@@ -137,8 +137,9 @@ def _urdf_visuals(path: Path) -> int:
     return sum(len(link.findall("visual")) for link in ET.parse(path).getroot().iter("link"))
 
 
-def test_g1_plant_registers_one_illustration_per_urdf_visual(monkeypatch, tmp_path):
-    monkeypatch.setenv(MESH_CACHE_ENV, str(tmp_path / "cache"))
+def test_g1_plant_registers_one_illustration_per_urdf_visual():
+    # The user's cache, as every G1 simulation uses it: converted once (a few seconds),
+    # hit afterwards; the conversion itself is tested on a private cache above.
     robot = load_robot("g1")
     _, inspector = _plant_with_scene_graph(robot)
     ids = inspector.GetAllGeometryIds(Role.kIllustration)
@@ -146,7 +147,7 @@ def test_g1_plant_registers_one_illustration_per_urdf_visual(monkeypatch, tmp_pa
     assert len(meshes) == _urdf_visuals(robot.urdf_path) == 35
     assert len(ids) == len(meshes) + len(robot.shapes)
     cached = {Path(m.source().path()) for m in meshes}
-    assert {p.parent for p in cached} == {tmp_path / "cache"}
+    assert {p.parent for p in cached} == {mesh_cache_dir()}
     assert all(p.suffix == ".obj" and p.is_file() for p in cached)
     # The primitives keep the robot file's colour (shapes_visual_rgba).
     shape_ids = [g for g in ids if not isinstance(inspector.GetShape(g), Mesh)]
