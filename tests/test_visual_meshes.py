@@ -181,3 +181,38 @@ def test_corrupt_stl_visual_in_a_robot_named_when_the_plant_is_built(monkeypatch
     with pytest.raises(ModelError, match=r"link 'WAIST': visual mesh '.*broken\.STL' is not a"):
         _plant_with_scene_graph(robot)
     assert not os.path.exists(tmp_path / "cache") or not any((tmp_path / "cache").iterdir())
+
+
+def test_relative_stl_and_obj_visuals_of_a_urdf_beside_its_meshes(monkeypatch, tmp_path):
+    # A URDF that keeps its collisions is parsed from a string once a visual is converted:
+    # its relative mesh paths must still resolve (Drake wants file:// URIs there).
+    monkeypatch.setenv(MESH_CACHE_ENV, str(tmp_path / "cache"))
+    stl = G1 / "meshes/waist_roll_link_rev_1_0.STL"
+    (tmp_path / "meshes").mkdir()
+    (tmp_path / "meshes/part.STL").write_bytes(stl.read_bytes())
+    obj = shown_mesh(stl, BUDGET, "x", tmp_path / "elsewhere")
+    (tmp_path / "meshes/part.obj").write_text(obj.read_text())
+    root = ET.parse(MODELS_DIR / "hrp4_class.urdf").getroot()
+    visuals = [v for link in root.iter("link") for v in link.findall("visual")]
+    for visual, mesh in zip(visuals, ("meshes/part.STL", "meshes/part.obj"), strict=False):
+        geometry = visual.find("geometry")
+        geometry.remove(geometry[0])
+        ET.SubElement(geometry, "mesh", filename=mesh)
+    (tmp_path / "robot.urdf").write_text(ET.tostring(root, encoding="unicode"))
+    data = yaml.safe_load((MODELS_DIR / "hrp4_class.robot.yaml").read_text())
+    data["urdf"] = "robot.urdf"
+    (tmp_path / "robot.robot.yaml").write_text(yaml.safe_dump(data))
+    robot = load_robot(tmp_path / "robot.robot.yaml")
+    _, inspector = _plant_with_scene_graph(robot)
+    ids = inspector.GetAllGeometryIds(Role.kIllustration)
+    files = sorted(
+        Path(inspector.GetShape(g).source().path())
+        for g in ids
+        if isinstance(inspector.GetShape(g), Mesh)
+    )
+    assert len(ids) == _urdf_visuals(tmp_path / "robot.urdf")
+    assert files[0].parent == tmp_path / "cache" and files[0].name.startswith("part-")
+    assert files[1] == tmp_path / "meshes/part.obj"
+    # Collisions kept (urdf_collisions: keep): all of the URDF's, none added.
+    collisions = sum(len(link.findall("collision")) for link in root.iter("link"))
+    assert len(inspector.GetAllGeometryIds(Role.kProximity)) == collisions + len(robot.shapes)
