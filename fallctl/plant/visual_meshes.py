@@ -44,8 +44,7 @@ from vtkmodules.vtkIOGeometry import vtkSTLReader
 from fallctl.errors import ModelError
 from fallctl.model.description import MIN_VISUAL_MESH_FACES as MIN_FACES
 
-# The formats Drake 1.51's Meshcat draws (its warning, quoted above).
-SHOWN_SUFFIXES = (".obj", ".gltf", ".dae")
+# Meshcat draws .obj, .gltf and .dae (its warning, quoted above); these are converted.
 CONVERTED_SUFFIXES = (".stl",)
 MESH_CACHE_ENV = "FALLCTL_MESH_CACHE"
 # Part of every cached file's name: bump it when the conversion changes its output.
@@ -100,7 +99,8 @@ def shown_mesh(source: str | Path, faces: int, link: str, cache: Path | None = N
     if not source.is_file():
         raise ModelError(f"link '{link}': visual mesh '{source}' not found")
     folder = Path(cache) if cache is not None else mesh_cache_dir()
-    digest = _content_hash(source, source.stat().st_mtime_ns, source.stat().st_size)
+    stat = source.stat()
+    digest = _content_hash(source, stat.st_mtime_ns, stat.st_size)
     target = folder / f"{source.stem}-{digest[:16]}-{faces}f-v{CONVERTER_VERSION}.obj"
     if target.is_file():
         return target
@@ -120,21 +120,12 @@ def _content_hash(path: Path, mtime_ns: int, size: int) -> str:
     return h.hexdigest()
 
 
-def read_stl(source: Path, link: str) -> tuple[np.ndarray, np.ndarray]:
-    """The STL's vertices (n, 3) and triangles (m, 3), duplicated corners merged.
-
-    Raises a ModelError naming ``link`` and ``source`` when VTK reads no triangle (VTK
-    reports a corrupt or truncated file that way, not by an exception) or a vertex is not
-    finite.
-    """
-    return _arrays(_read_polydata(source, link))
-
-
 def decimated_mesh(source: Path, faces: int, link: str) -> tuple[np.ndarray, np.ndarray]:
     """The STL at ``source`` as vertices and at most ``faces`` triangles (quadric decimation).
 
-    Raises a ModelError naming ``link`` and ``source`` if the file cannot be read or the
-    decimation cannot reach the budget.
+    Raises a ModelError naming ``link`` and ``source`` when VTK reads no triangle (VTK
+    reports a corrupt or truncated file that way, not by an exception), a vertex is not
+    finite, or the decimation cannot reach the budget.
     """
     polydata = _read_polydata(source, link)
     n_source = polydata.GetNumberOfPolys()
