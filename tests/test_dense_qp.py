@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from pydrake.solvers import ClarabelSolver, MathematicalProgram
 
-from fallctl.maths.dense_qp import daqp_solve, program_matrices
+from fallctl.maths.dense_qp import DaqpWithFallback, daqp_solve, program_matrices
 
 
 def random_program(seed, n=12, m=8, n_eq=2):
@@ -83,3 +83,16 @@ def test_a_nonlinear_cost_is_refused_by_name():
     prog.AddCost(x[0] ** 4)
     with pytest.raises(ValueError, match="linear/quadratic"):
         program_matrices(prog)
+
+
+def test_a_solve_daqp_cannot_finish_is_redone_by_the_fallback_and_counted():
+    prog, x, _ = random_program(4)
+    ref = ClarabelSolver().Solve(prog)
+    # One DAQP iteration cannot reach the optimum of 12 variables and 18 rows.
+    solver = DaqpWithFallback(prog, ClarabelSolver(), iter_limit=1)
+    r = solver.solve()
+    assert r.success and solver.n_fallbacks == 1 and solver.n_solves == 1
+    assert "IterationLimit" in r.status
+    np.testing.assert_allclose(r.x, ref.GetSolution(x), atol=1e-6)
+    exact = DaqpWithFallback(prog, ClarabelSolver())
+    assert exact.solve().success and exact.n_fallbacks == 0

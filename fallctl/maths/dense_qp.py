@@ -31,9 +31,16 @@ from dataclasses import dataclass
 
 import daqp
 import numpy as np
-from pydrake.solvers import MathematicalProgram
+from pydrake.solvers import MathematicalProgram, SolverInterface, SolverOptions
 
-__all__ = ["DenseQpResult", "ProgramReader", "QpMatrices", "daqp_solve", "program_matrices"]
+__all__ = [
+    "DaqpWithFallback",
+    "DenseQpResult",
+    "ProgramReader",
+    "QpMatrices",
+    "daqp_solve",
+    "program_matrices",
+]
 
 # DAQP treats a bound at or beyond this magnitude as absent.
 _DAQP_INF = 1e30
@@ -179,3 +186,57 @@ def daqp_solve(
         _EXIT_NAMES.get(int(exitflag), f"exitflag {exitflag}"),
         int(info.get("iterations", -1)),
     )
+
+
+class DaqpWithFallback:
+    """DAQP on a program solved again and again, with a Drake solver for the solves it misses.
+
+    The program's bindings are read once (a :class:`ProgramReader`, made at the first
+    solve, so the program may still be edited after construction); each :meth:`solve`
+    reads its current coefficients and runs DAQP from ``x_start``. A DAQP exit other than
+    optimal or infeasible (iteration limit, cycling) is redone by ``fallback`` (e.g.
+    Drake's ``OsqpSolver`` or ``ClarabelSolver``) on the same program, for that solve
+    only, and counted in ``n_fallbacks``: the caller's previous solver stays the safety
+    net. An infeasible program is reported as DAQP found it (the fallback would not do
+    better).
+
+    Parameters
+    ----------
+    prog : MathematicalProgram
+        A convex QP (or LP with ``settings`` eps_prox > 0: DAQP's proximal iterations).
+    fallback : pydrake.solvers.SolverInterface
+        The solver of the missed solves.
+    fallback_options : SolverOptions, optional
+        Its options.
+    **settings
+        DAQP settings (``daqp_solve``).
+    """
+
+    def __init__(
+        self,
+        prog: MathematicalProgram,
+        fallback: SolverInterface,
+        fallback_options: SolverOptions | None = None,
+        **settings,
+    ):
+        self.prog, self.fallback = prog, fallback
+        self.fallback_options = fallback_options or SolverOptions()
+        self.settings = settings
+        self.reader: ProgramReader | None = None
+        self.n_solves = 0
+        self.n_fallbacks = 0
+
+    def solve(self, x_start=None) -> DenseQpResult:
+        """Solve the program as it is now; ``status`` names DAQP's exit, and the fallback's."""
+        if self.reader is None:
+            self.reader = ProgramReader(self.prog)
+        self.n_solves += 1
+        r = daqp_solve(self.reader, x_start, **self.settings)
+        if r.success or "Infeasible" in r.status:
+            return r
+        self.n_fallbacks += 1
+        result = self.fallback.Solve(self.prog, x_start, self.fallback_options)
+        ok = result.is_success()
+        status = f"DAQP {r.status}, then {result.get_solution_result().name}"
+        x = result.get_x_val() if ok else r.x
+        return DenseQpResult(ok, np.asarray(x, float), status, r.iterations)

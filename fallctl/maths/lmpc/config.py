@@ -1,4 +1,4 @@
-"""Settings of the limb MPC (eq. 31-36) and of its OSQP solve through Drake."""
+"""Settings of the limb MPC (eq. 31-36) and of its solve (DAQP, or OSQP through Drake)."""
 
 from dataclasses import dataclass
 
@@ -7,12 +7,14 @@ from pydrake.solvers import OsqpSolver, SolverOptions
 from fallctl.errors import ScenarioError
 from fallctl.maths.lmpc.terms import STATE_COSTS
 
-__all__ = ["LmpcConfig", "osqp_options"]
+__all__ = ["LMPC_SOLVERS", "LmpcConfig", "osqp_options"]
+
+LMPC_SOLVERS = ("daqp", "osqp")
 
 
 @dataclass(frozen=True)
 class LmpcConfig:
-    r"""Settings of the limb MPC (eq. 31-36) and of its OSQP solve.
+    r"""Settings of the limb MPC (eq. 31-36) and of its solve.
 
     The cost (eq. 36) is ``sum_k w_p |s^k - s^0|^2 + w_v |sdot^k|^2`` over k = 1..N
     (``state_cost="trajectory"``) or k = N only (``"terminal"``), plus
@@ -69,6 +71,17 @@ class LmpcConfig:
         OSQP Ruiz equilibration passes. 0: the problem is scaled by construction (unit
         mean Hessian diagonal, unit-norm polytope rows); measured 25 % faster than
         OSQP's default 10 (cheaper setup, fewer iterations), p99 halved.
+    solver : str
+        ``"daqp"`` (default): the limb's ``MathematicalProgram`` read as dense matrices
+        (`fallctl.maths.dense_qp`) and solved by DAQP, a dense dual active-set method
+        (exact), warm-started from the shifted previous plan; a solve DAQP cannot finish
+        is redone by OSQP through Drake and counted (``LimbMpc.n_solver_fallbacks``).
+        ``"osqp"``: Drake's ``OsqpSolver`` with the options below. Measured on the 65
+        recorded states of the paper's wall fall (249 limb solves, loaded 2-core
+        machine): DAQP 0.16 ms median / 0.43 ms p99 a limb (reading the program
+        included) against OSQP's 0.50 / 1.19 ms (Drake rebuilds OSQP's workspace and its
+        KKT factorisation at every ``Solve``), and the plans agree to 4e-5 N median,
+        2.7e-4 N max (OSQP stops at eps_abs = 1e-4).
     violation_tol : float
         Largest accepted ``max(G_c u^k - h_c)`` over unit-norm rows [N] of a returned plan
         (forces are 1e2-1e3 N).
@@ -89,6 +102,7 @@ class LmpcConfig:
     adaptive_rho_interval: int = 50
     scaling: int = 0
     violation_tol: float = 1e-2
+    solver: str = "daqp"
 
     def __post_init__(self):
         positive = ("T", "w_p", "w_v", "eps_abs", "eps_rel", "violation_tol")
@@ -100,17 +114,19 @@ class LmpcConfig:
                 raise ScenarioError(f"LmpcConfig.{name} = {getattr(self, name)!r} must be >= 0")
         if self.w_u + self.regularisation <= 0.0:
             raise ScenarioError("LmpcConfig: w_u + regularisation must be > 0 (strict convexity)")
-        if int(self.row_capacity) != self.row_capacity or self.row_capacity < 0:
-            raise ScenarioError(f"LmpcConfig.row_capacity = {self.row_capacity!r} must be >= 0")
-        if int(self.scaling) != self.scaling or self.scaling < 0:
-            raise ScenarioError(f"LmpcConfig.scaling = {self.scaling!r} must be >= 0")
-        for name in ("N", "max_iter", "check_termination"):
-            if int(getattr(self, name)) != getattr(self, name) or getattr(self, name) < 1:
-                raise ScenarioError(f"LmpcConfig.{name} = {getattr(self, name)!r} must be >= 1")
-        if self.state_cost not in STATE_COSTS:
-            raise ScenarioError(
-                f"LmpcConfig.state_cost = {self.state_cost!r} not in {sorted(STATE_COSTS)}"
-            )
+        for names, least in (
+            (("row_capacity", "scaling"), 0),
+            (("N", "max_iter", "check_termination"), 1),
+        ):
+            for name in names:
+                value = getattr(self, name)
+                if int(value) != value or value < least:
+                    raise ScenarioError(f"LmpcConfig.{name} = {value!r} must be >= {least}")
+        for name, allowed in (("solver", LMPC_SOLVERS), ("state_cost", tuple(STATE_COSTS))):
+            if getattr(self, name) not in allowed:
+                raise ScenarioError(
+                    f"LmpcConfig.{name} = {getattr(self, name)!r} not in {sorted(allowed)}"
+                )
         if self.adaptive_rho_interval % self.check_termination:
             raise ScenarioError(
                 f"LmpcConfig.adaptive_rho_interval = {self.adaptive_rho_interval} must be a "

@@ -3,7 +3,8 @@
 Copra's split: dynamics in :mod:`fallctl.preview`, cost and constraint terms in
 :mod:`fallctl.lmpc_terms`, settings in :mod:`fallctl.lmpc_config` (re-exported here), and
 here :class:`LimbMpc`, which keeps one ``MathematicalProgram`` per limb, updates it in
-place each solve and solves it with OSQP through Drake. The four-limb solvers are in
+place each solve and solves it (DAQP reading the program, or OSQP through Drake:
+``LmpcConfig.solver``, :mod:`fallctl.maths.lmpc.solve`). The four-limb solvers are in
 :mod:`fallctl.lmpc_multi`.
 """
 
@@ -13,11 +14,12 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.solvers import MathematicalProgram, OsqpSolver
+from pydrake.solvers import MathematicalProgram
 
 from fallctl.errors import PreviewShapeError
 from fallctl.maths.lmpc.config import LmpcConfig, osqp_options
 from fallctl.maths.lmpc.preview import get_preview_system
+from fallctl.maths.lmpc.solve import LmpcSolver, SolveOutcome
 from fallctl.maths.lmpc.terms import STATE_COSTS, BlockPattern, control_cost, pad_rows, row_count
 
 __all__ = ["LimbMpc", "LimbProblem", "LimbResult", "LmpcConfig", "osqp_options"]
@@ -66,13 +68,14 @@ class LimbResult:
     success : bool
         Solver converged and ``max_violation <= violation_tol``.
     status : str
-        Drake ``SolutionResult`` name, or ``"NotSolved"``.
+        The solver's exit (``"DAQP Optimal"``, ``"OSQP kSolutionFound"``, ...), or
+        ``"NotSolved"``.
     reason : str
         Empty on success, else what failed, naming the limb and the margin.
     solve_time : float
         Wall time of the update and solve [s] (of the whole QP when stacked).
     iterations : int
-        OSQP iterations (-1 if not solved).
+        Solver iterations (-1 if not solved).
     max_violation : float
         ``max_k max(G_c u^k - h_c)`` [N], rows of G_c normalised to unit norm.
     """
@@ -131,7 +134,8 @@ class LimbMpc:
     ``regularisation I``. Q depends only on (T, N, M, weights) and is fixed;
     ``l = L [x^0; g_c]`` is linear (attribute ``L``, (3N, 9)). The objective is scaled to
     a unit mean Hessian diagonal (same minimiser; OSQP's tolerances then read in N). Each
-    solve starts from the previous plan shifted by one step (re-plan every T). Failures
+    solve starts from the previous plan shifted by one step (re-plan every T), with the
+    solver of ``config.solver`` (DAQP by default, OSQP for the solves it misses). Failures
     are reported in the result, never raised.
 
     Parameters
@@ -160,7 +164,6 @@ class LimbMpc:
                 for e in np.eye(9)
             ]
         )
-        self._solver, self._options = OsqpSolver(), osqp_options(cfg)
         self._U_prev: np.ndarray | None = None
         self._prog = MathematicalProgram()
         self._U = self._prog.NewContinuousVariables(3 * cfg.N, f"U_{limb}")
@@ -171,6 +174,12 @@ class LimbMpc:
         A0 = self._pattern(row_count(1, cfg.row_capacity)).A
         ub0 = np.ones(A0.shape[0])
         self._con = self._prog.AddLinearConstraint(A0, -np.inf * ub0, ub0, self._U)
+        self._solver = LmpcSolver(self._prog, cfg)
+
+    @property
+    def n_solver_fallbacks(self) -> int:
+        """DAQP solves of this limb redone by OSQP (``LmpcConfig.solver = "daqp"``)."""
+        return self._solver.n_fallbacks
 
     @property
     def program(self) -> MathematicalProgram:
@@ -212,14 +221,14 @@ class LimbMpc:
         return np.concatenate((self._U_prev[3:], self._U_prev[-3:]))
 
     def solve(self, problem: LimbProblem, warm_start: bool = True) -> LimbResult:
-        """Update the program with ``problem``, solve it with OSQP and check the plan.
+        """Update the program with ``problem``, solve it and check the plan.
 
         Parameters
         ----------
         problem : LimbProblem
             Shares, state and polytope of this limb.
         warm_start : bool
-            Start OSQP from the shifted previous plan.
+            Start the solver from the shifted previous plan.
 
         Returns
         -------
@@ -234,10 +243,9 @@ class LimbMpc:
             return failed_result(problem.limb, self.config.N, "NotSolved", reason, start)
         self.update(problem)
         guess = self.initial_guess() if warm_start else None
-        result = self._solver.Solve(self._prog, guess, self._options)
-        U = result.get_x_val()  # U is the program's only variable
-        out = finish_result(self.config, self.ps, problem, U, result, start)
-        self._U_prev = U if out.success else None
+        solved = self._solver.solve(guess)
+        out = finish_result(self.config, self.ps, problem, solved, start)
+        self._U_prev = solved.U if out.success else None
         return out
 
 
@@ -250,25 +258,24 @@ def failed_result(limb: str, N: int, status: str, reason: str, start: float) -> 
 
 
 def finish_result(
-    config: LmpcConfig, ps, problem: LimbProblem, U, result, start: float
+    config: LmpcConfig, ps, problem: LimbProblem, solved: SolveOutcome, start: float
 ) -> LimbResult:
-    """Check a solver answer U (3N,) against ``problem`` and pack it in a result."""
-    N, status = config.N, result.get_solution_result().name
-    U = np.asarray(U, dtype=float).reshape(N, 3)
+    """Check a solver answer (U (3N,) [N]) against ``problem`` and pack it in a result."""
+    N, status = config.N, solved.status
+    U = np.asarray(solved.U, dtype=float).reshape(N, 3)
     if not np.all(np.isfinite(U)):
         return failed_result(problem.limb, N, status, f"limb '{problem.limb}': NaN plan", start)
     violation = float(np.max(U @ problem.G_c.T - problem.h_c))
     reason = ""
-    if not result.is_success():
-        reason = f"limb '{problem.limb}': OSQP returned {status}"
+    if not solved.success:
+        reason = f"limb '{problem.limb}': {status}"
     elif violation > config.violation_tol:
         reason = (
             f"limb '{problem.limb}': polytope violated by {violation:.3g} N "
             f"(> violation_tol {config.violation_tol:.3g} N)"
         )
     X = ps.predict(np.concatenate((problem.s0, problem.sdot0_c)), U, problem.g_c)
-    iterations = int(getattr(result.get_solver_details(), "iter", -1))
     return LimbResult(
         problem.limb, U, X, not reason, status, reason, time.perf_counter() - start,
-        iterations, violation,
+        solved.iterations, violation,
     )  # fmt: skip

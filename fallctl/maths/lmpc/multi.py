@@ -1,7 +1,7 @@
 """The four limb MPCs solved together: sequentially, in threads, or as one stacked QP.
 
 The limb problems (eq. 32-36) are independent: the paper solves them in parallel. All three
-modes return the same plans (within the OSQP tolerance) behind :meth:`LimbMpcSet.solve`.
+modes return the same plans (within the solver's tolerance) behind :meth:`LimbMpcSet.solve`.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import replace
 
 import numpy as np
-from pydrake.solvers import MathematicalProgram, OsqpSolver
+from pydrake.solvers import MathematicalProgram
 
 from fallctl.errors import ScenarioError
 from fallctl.maths.lmpc.limb import (
@@ -23,8 +23,8 @@ from fallctl.maths.lmpc.limb import (
     check_problem,
     failed_result,
     finish_result,
-    osqp_options,
 )
+from fallctl.maths.lmpc.solve import LmpcSolver
 from fallctl.maths.lmpc.terms import BlockPattern, pad_rows, row_count
 from fallctl.model.spec import LIMB_NAMES
 
@@ -38,7 +38,7 @@ class StackedLmpc:
 
     ``min sum_c U_c^T Q U_c + 2 l_c^T U_c`` s.t. ``blockdiag(G_c) U_c <= tile(h_c)`` for
     every limb c, variables ``[U_1; ...; U_L]``. Separable, so its minimiser is the
-    per-limb minimisers; one OSQP call replaces L (one workspace build, one Python round
+    per-limb minimisers; one solve replaces L (one OSQP workspace build, one Python round
     trip) at the price of a shared termination test and a shared failure.
 
     Parameters
@@ -59,7 +59,6 @@ class StackedLmpc:
         self.ps = self._parts[0].ps
         part = self._parts[0]
         self._Q = np.kron(np.eye(len(self.limbs)), 2.0 * part.cost_scale * part.Q)
-        self._solver, self._options = OsqpSolver(), osqp_options(self.config)
         self._U_prev: np.ndarray | None = None
         self._patterns: dict[tuple[int, ...], BlockPattern] = {}
         A0 = self._pattern((row_count(1, self.config.row_capacity),) * len(self.limbs)).A
@@ -68,6 +67,12 @@ class StackedLmpc:
         self._U = self._prog.NewContinuousVariables(n, "U_stacked")
         self._cost = self._prog.AddQuadraticCost(self._Q, np.zeros(n), self._U, is_convex=True)
         self._con = self._prog.AddLinearConstraint(A0, -np.inf * ub0, ub0, self._U)
+        self._solver = LmpcSolver(self._prog, self.config)
+
+    @property
+    def n_solver_fallbacks(self) -> int:
+        """DAQP solves of the stacked program redone by OSQP."""
+        return self._solver.n_fallbacks
 
     def _pattern(self, rows: tuple[int, ...]) -> BlockPattern:
         if rows not in self._patterns:
@@ -121,10 +126,12 @@ class StackedLmpc:
             guess = np.concatenate(
                 [np.concatenate((U[3:], U[-3:])) for U in np.split(self._U_prev, len(problems))]
             )
-        result = self._solver.Solve(self._prog, guess, self._options)
-        U_all = result.get_x_val()  # the program's only variables
+        solved = self._solver.solve(guess)
+        U_all = solved.U
         out = [
-            finish_result(self.config, self.ps, p, U_all[i * n : (i + 1) * n], result, start)
+            finish_result(
+                self.config, self.ps, p, solved._replace(U=U_all[i * n : (i + 1) * n]), start
+            )
             for i, p in enumerate(problems)
         ]
         elapsed = time.perf_counter() - start
@@ -175,6 +182,13 @@ class LimbMpcSet:
         self._stacked: dict[tuple[str, ...], StackedLmpc] = {}  # one per set of limbs
         self._pool: ThreadPoolExecutor | None = None
         self._M, self._max_workers = float(M), int(max_workers)
+
+    @property
+    def n_solver_fallbacks(self) -> int:
+        """DAQP solves redone by OSQP, over every limb's and stacked program."""
+        return sum(m.n_solver_fallbacks for m in self._mpcs.values()) + sum(
+            s.n_solver_fallbacks for s in self._stacked.values()
+        )
 
     def mpc(self, limb: str) -> LimbMpc:
         """Return the per-limb MPC of ``limb``."""

@@ -1,0 +1,67 @@
+"""The planning step's fast path against the reference solvers, on the re-planned states of
+the wall fall's reduced model (impact polytopes held, the CoM state driven by the plans).
+
+The reference is the path before issue 13: the LMPC through Drake's OsqpSolver. The fast
+path must give the same plans within OSQP's own tolerance (eps_abs 1e-4 on a unit mean
+Hessian diagonal, <= 5e-3 N against Clarabel at 1e-12: tests/test_lmpc.py's F_TOL).
+"""
+
+import dataclasses
+
+import numpy as np
+
+from fallctl.maths.lmpc.config import LmpcConfig
+from fallctl.maths.planner import PlannerConfig, ReducedModelPlanner, nearest_surfaces
+from fallctl.model.spec import LIMB_NAMES
+from fallctl.model.world import GRAVITY_W as GRAVITY
+
+F_TOL = 0.02  # [N] OSQP's error on the plans (tests/test_lmpc.py)
+
+
+def replanned_states(wall_impact, planner, n_max=40):
+    """The reference planner's steps from the impact until the 1 cm/s stop."""
+    robot, snap, surfaces = wall_impact
+    step0 = planner.new_step(snap, LIMB_NAMES)
+    planner.polytopes(snap, LIMB_NAMES, nearest_surfaces(snap, surfaces), 0.7, step0)
+    s, sdot, T, M = snap.com.copy(), snap.com_velocity.copy(), planner.config.lmpc.T, planner.mass
+    out = []
+    while len(out) < n_max and np.linalg.norm(sdot) >= planner.config.v_stop:
+        state = dataclasses.replace(snap, com=s, com_velocity=sdot)
+        step = planner.new_step(state, LIMB_NAMES)
+        step.polytopes, step.force_maps = step0.polytopes, step0.force_maps
+        planner.distribute(state, step)
+        planner.brake(state, step)
+        assert step.success, step.reason
+        out.append((state, step))
+        a = sum(r.U[0] for r in step.limb_results.values()) / M + GRAVITY  # eq. 37
+        s, sdot = s + T * sdot + 0.5 * T**2 * a, sdot + T * a
+    return step0, out
+
+
+def test_daqp_lmpc_plans_the_same_forces_as_osqp(wall_impact):
+    robot = wall_impact[0]
+    osqp = PlannerConfig(lmpc=LmpcConfig(solver="osqp"))
+    reference = ReducedModelPlanner(robot, osqp)
+    fast = ReducedModelPlanner(robot, PlannerConfig())
+    assert fast.config.lmpc.solver == "daqp"
+    step0, states = replanned_states(wall_impact, reference)
+    assert len(states) >= 10
+    worst = 0.0
+    for state, ref in states:
+        step = fast.new_step(state, LIMB_NAMES)
+        step.polytopes, step.force_maps = step0.polytopes, step0.force_maps
+        fast.distribute(state, step)
+        fast.brake(state, step)
+        assert step.success, step.reason
+        assert step.distribution.k == ref.distribution.k  # the same FDQP, the same bits
+        for c, r in step.limb_results.items():
+            assert r.status.startswith("DAQP")
+            worst = max(worst, float(np.abs(r.U - ref.limb_results[c].U).max()))
+            # Exact active set: every force inside its polytope (unit rows, [N]).
+            poly = step0.polytopes[c]
+            norms = np.linalg.norm(poly.G_c, axis=1)
+            assert np.max(r.U @ (poly.G_c / norms[:, None]).T - poly.h_c / norms) < 1e-6
+        np.testing.assert_allclose(step.trajectory.s, ref.trajectory.s, atol=1e-6)
+    print(f"\n{len(states)} re-plans: DAQP vs OSQP plans within {worst:.2g} N")
+    assert worst < F_TOL
+    assert fast.lmpcs.n_solver_fallbacks == 0
