@@ -10,6 +10,7 @@ import dataclasses
 
 import numpy as np
 
+from fallctl.maths.fdqp.config import FdqpConfig
 from fallctl.maths.lmpc.config import LmpcConfig
 from fallctl.maths.planner import PlannerConfig, ReducedModelPlanner, nearest_surfaces
 from fallctl.model.spec import LIMB_NAMES
@@ -65,3 +66,37 @@ def test_daqp_lmpc_plans_the_same_forces_as_osqp(wall_impact):
     print(f"\n{len(states)} re-plans: DAQP vs OSQP plans within {worst:.2g} N")
     assert worst < F_TOL
     assert fast.lmpcs.n_solver_fallbacks == 0
+
+
+def test_daqp_balance_qp_finds_clarabels_k_and_shares(wall_impact):
+    """fdqp.qp_solver = daqp against the default Clarabel on the same re-planned states.
+
+    Both exact: the same k everywhere. Below k's cap eq. 28 fixes the split and every
+    share must agree (to 1e-3 N; measured 5e-6 N); at the cap (k = k_max, the last
+    re-plans) the braking split between hands and feet is free (a flat face of eq. 28),
+    and only its sum, eq. 23, is checked (by the verification of a successful
+    distribution).
+    """
+    robot = wall_impact[0]
+    reference = ReducedModelPlanner(robot, PlannerConfig())
+    fast = ReducedModelPlanner(robot, PlannerConfig(fdqp=FdqpConfig(qp_solver="daqp")))
+    step0, states = replanned_states(wall_impact, reference)
+    worst = {"k": 0.0, "f_g": 0.0, "f_a": 0.0}
+    n_below_cap = 0
+    for state, ref in states:
+        step = fast.new_step(state, LIMB_NAMES)
+        step.polytopes, step.force_maps = step0.polytopes, step0.force_maps
+        fast.distribute(state, step)
+        a, b = step.distribution, ref.distribution
+        assert a is not None and a.success, step.reason  # eq. 22-27 verified
+        worst["k"] = max(worst["k"], abs(a.k - b.k) / b.k)
+        if b.k_capped:
+            continue
+        n_below_cap += 1
+        for c in b.limbs:
+            worst["f_g"] = max(worst["f_g"], float(np.abs(a.f_g[c] - b.f_g[c]).max()))
+            worst["f_a"] = max(worst["f_a"], float(np.abs(a.f_a[c] - b.f_a[c]).max()))
+    print(f"\n{len(states)} FDQP solves ({n_below_cap} below k's cap), DAQP vs Clarabel: {worst}")
+    assert n_below_cap >= 3
+    assert worst["k"] < 1e-8 and worst["f_g"] < 1e-3 and worst["f_a"] < 1e-3
+    assert fast.fdqp.n_solver_fallbacks == 0

@@ -250,7 +250,7 @@ def test_lmpc_times_every_step_and_holds_on_overrun(wall_impact, distribution_st
     assert len(state.step_times) == 4 and min(state.step_times) > 0.0
     assert state.n_fallbacks == 0
     summary = lmpc.deadline_summary(context)
-    assert summary["planner_steps"] == 4
+    assert summary["planner_steps"] == 4 and summary["planner_solver_fallbacks"] == 0
     assert summary["planner_step_time_p50_ms"] <= summary["planner_step_time_max_ms"]
     over = int(np.sum(np.asarray(state.step_times) > (deadline or MPC_PERIOD_S)))
     assert summary["planner_steps_over_period"] == state.n_overruns == over

@@ -31,13 +31,14 @@ from dataclasses import dataclass
 
 import daqp
 import numpy as np
-from pydrake.solvers import MathematicalProgram, SolverInterface, SolverOptions
+from pydrake.solvers import MathematicalProgram, SolutionResult, SolverInterface, SolverOptions
 
 __all__ = [
     "DaqpWithFallback",
     "DenseQpResult",
     "ProgramReader",
     "QpMatrices",
+    "ResultView",
     "daqp_solve",
     "program_matrices",
 ]
@@ -86,9 +87,12 @@ class ProgramReader:
     """The QP of a built ``prog``, read as often as its coefficients change.
 
     Which variables each cost and constraint binds is looked up once, here (0.28 ms of
-    the 0.7 ms DAQP solve of a whole-body QP tick when done per tick); :meth:`matrices`
-    then reads the current coefficients (0.10 ms), so a program updated in place is read
-    in place every tick.
+    the 0.7 ms DAQP solve of a whole-body QP tick when done per tick), and kept as a
+    slice when they are consecutive (a limb MPC's 45 forces, one binding each: its read
+    fell from 50 to ~15 us, fancy indexing and ``np.ix_`` being most of it);
+    :meth:`matrices` then reads the current coefficients (0.10 ms for the whole-body QP),
+    so a program updated in place is read in place every tick. The same values are
+    written either way (a slice and an index array address the same entries).
 
     Raises
     ------
@@ -110,11 +114,11 @@ class ProgramReader:
 
         def bound(bindings):
             return [
-                (b.evaluator(), np.asarray(prog.FindDecisionVariableIndices(b.variables())))
+                (b.evaluator(), _index(prog.FindDecisionVariableIndices(b.variables())))
                 for b in bindings
             ]
 
-        self._quadratic = bound(prog.quadratic_costs())
+        self._quadratic = [(e, i, _square_index(i)) for e, i in bound(prog.quadratic_costs())]
         self._linear = bound(prog.linear_costs())
         self._boxes = bound(prog.bounding_box_constraints())
         self._rows = bound(prog.linear_constraints() + prog.linear_equality_constraints())
@@ -123,8 +127,8 @@ class ProgramReader:
         """The program's QP with its coefficients as they are now."""
         n = self.n
         Q, b = np.zeros((n, n)), np.zeros(n)
-        for e, i in self._quadratic:
-            Q[np.ix_(i, i)] += e.Q()
+        for e, i, ii in self._quadratic:
+            Q[ii] += e.Q()
             b[i] += e.b()
         for e, i in self._linear:
             b[i] += e.a()
@@ -139,10 +143,26 @@ class ProgramReader:
             rows.append(A)
             lower.append(e.lower_bound())
             upper.append(e.upper_bound())
-        A = np.vstack(rows) if rows else np.zeros((0, n))
-        lo = np.concatenate(lower) if lower else np.zeros(0)
-        hi = np.concatenate(upper) if upper else np.zeros(0)
+        if len(rows) == 1:  # one block of rows (a limb MPC's polytopes): no stacking copy
+            A, lo, hi = rows[0], lower[0], upper[0]
+        else:
+            A = np.vstack(rows) if rows else np.zeros((0, n))
+            lo = np.concatenate(lower) if lower else np.zeros(0)
+            hi = np.concatenate(upper) if upper else np.zeros(0)
         return QpMatrices(0.5 * (Q + Q.T), b, x_lower, x_upper, A, lo, hi)
+
+
+def _index(indices) -> slice | np.ndarray:
+    """Variable indices as a slice when consecutive (cheaper to read and write through)."""
+    i = np.asarray(indices, dtype=np.intp)
+    if len(i) and np.array_equal(i, np.arange(i[0], i[0] + len(i))):
+        return slice(int(i[0]), int(i[0]) + len(i))
+    return i
+
+
+def _square_index(i: slice | np.ndarray):
+    """The (i, i) block of an (n, n) array, as an index made once."""
+    return (i, i) if isinstance(i, slice) else np.ix_(i, i)
 
 
 def program_matrices(prog: MathematicalProgram) -> QpMatrices:
@@ -240,3 +260,33 @@ class DaqpWithFallback:
         status = f"DAQP {r.status}, then {result.get_solution_result().name}"
         x = result.get_x_val() if ok else r.x
         return DenseQpResult(ok, np.asarray(x, float), status, r.iterations)
+
+
+class ResultView:
+    """A :class:`DenseQpResult` seen through a few ``MathematicalProgramResult`` methods.
+
+    For code written against Drake's results (the FDQP's stages). ``GetSolution`` returns
+    the whole solution, so it serves a program with one decision vector (read whole);
+    ``get_solution_result`` maps DAQP's exit onto Drake's words. (Drake's own result
+    cannot be filled from Python: ``set_x_val`` needs the program's variable index.)
+    """
+
+    def __init__(self, r: DenseQpResult):
+        self._r = r
+        self.infeasible = "Infeasible" in r.status
+
+    def is_success(self) -> bool:
+        """Whether DAQP (or its fallback) solved the program."""
+        return self._r.success
+
+    def GetSolution(self, _variables) -> np.ndarray:  # noqa: N802 (Drake's name)
+        """The solution x (the program's whole decision vector, in its order)."""
+        return self._r.x
+
+    def get_solution_result(self) -> SolutionResult:
+        """Drake's word for the exit."""
+        if self._r.success:
+            return SolutionResult.kSolutionFound
+        if self.infeasible:
+            return SolutionResult.kInfeasibleConstraints
+        return SolutionResult.kIterationLimit

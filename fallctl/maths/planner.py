@@ -118,6 +118,11 @@ class ReducedModelPlanner:
         self.fdqp = ForceDistributionQP(self.config.fdqp)
         self.lmpcs = LimbMpcSet(self.mass, limbs, self.config.lmpc, mode=self.config.lmpc_mode)
 
+    @property
+    def n_solver_fallbacks(self) -> int:
+        """DAQP solves redone by the reference solver: LMPC (OSQP) and FDQP (Clarabel)."""
+        return self.lmpcs.n_solver_fallbacks + self.fdqp.n_solver_fallbacks
+
     def limb_polytope(
         self, snapshot: DynamicsSnapshot, limb: str, surface: Surface, mu: float
     ) -> tuple[LimbForceMap, LimbPolytope]:

@@ -185,6 +185,9 @@ class LmpcSystem(LeafSystem):
             "held the last plan" if self._hold_on_overrun else "used the late plan (simulated)"
         )
         out["planner_overrun_holds"] = s.n_overrun_holds
+        # Solves DAQP could not finish, redone by the reference solver (OSQP for the
+        # LMPC, Clarabel for the FDQP's balance QP); the planner is one per run.
+        out["planner_solver_fallbacks"] = self._planner.n_solver_fallbacks
         return out
 
     def _update(self, context, state):

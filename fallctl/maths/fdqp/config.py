@@ -7,7 +7,9 @@ from dataclasses import dataclass
 from fallctl.errors import ScenarioError
 from fallctl.model.spec import LIMB_NAMES as LIMBS
 
-__all__ = ["FdqpConfig"]
+__all__ = ["QP_SOLVERS", "FdqpConfig"]
+
+QP_SOLVERS = ("clarabel", "daqp")
 
 
 @dataclass(frozen=True)
@@ -48,6 +50,21 @@ class FdqpConfig:
         wall case with one arm weakened, the one-stage QP gave up 19-40 % of the largest k to
         balance the hands at the default weights, the two-stage at most k_slack, for
         ~0.35 ms more (1.2 vs 0.85 ms, 4 limbs x 8-9 vertices; benchmarks/bench_fdqp.py).
+    qp_solver : {"clarabel", "daqp"}
+        Solver of the balance QP (eq. 28, stage two; the max-k LP stays with Clp).
+        "clarabel" (default): ClarabelSolver through Drake. "daqp": the program read as
+        dense matrices (`fallctl.maths.dense_qp`) and solved by DAQP (dense dual active
+        set), Clarabel redoing a solve it cannot finish (counted in
+        ``ForceDistributionQP.n_solver_fallbacks``). Measured on the 65 recorded states of
+        the paper's wall fall (H-form, loaded 2-core machine): DAQP 0.50 ms median /
+        0.77 ms p99 against Clarabel's 1.23 / 1.72 ms (the FDQP stage: 1.20 vs 1.96 ms
+        median), the same k (to 1e-8 relative) and gravity shares within 0.9 N (Clarabel's
+        own looseness along the flat directions is ~0.5 N, see ``clarabel_tol``); but in
+        the 6 states where k is capped at k_max (low speed), eq. 28 leaves the braking
+        split between hands and feet free, and the two solvers pick different points of
+        that optimal face: braking shares up to 102 N apart of a 1080 N total. A
+        different tie-break, as between the two forms
+        (``PlannerConfig.fdqp_form``), hence not the default.
     k_slack : float
         [-] Fraction of the largest k the two-stage QP may give up for balance, in (0, 1).
     eq_tol : float
@@ -82,6 +99,7 @@ class FdqpConfig:
     k_zero: float = 1e-3
     min_speed: float = 1e-3
     solver: str = "two_stage"
+    qp_solver: str = "clarabel"
     k_slack: float = 0.05
     eq_tol: float = 1e-6
     alpha_tol: float = 1e-6
@@ -104,8 +122,11 @@ class FdqpConfig:
                 f"FdqpConfig: need 0 < k_zero ({self.k_zero}) < k_max ({self.k_max}) [1/s] "
                 f"and k_ref ({self.k_ref}) > 0 [1/s]"
             )
-        if self.solver not in ("two_stage", "clarabel"):
-            raise ScenarioError(f"FdqpConfig.solver: unknown '{self.solver}'")
+        for name, allowed in (("solver", ("two_stage", "clarabel")), ("qp_solver", QP_SOLVERS)):
+            if getattr(self, name) not in allowed:
+                raise ScenarioError(
+                    f"FdqpConfig.{name}: unknown {getattr(self, name)!r}, not in {allowed}"
+                )
         if not 0 < self.k_slack < 1 or self.min_speed <= 0 or self.min_capacity < 1:
             raise ScenarioError(
                 f"FdqpConfig: need 0 < k_slack ({self.k_slack}) < 1, min_speed "

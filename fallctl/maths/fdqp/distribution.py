@@ -12,8 +12,8 @@ updated in place: :meth:`ForceDistributionQP.solve_hrep` over the facets G_c f <
 planning loop's; :mod:`fallctl.maths.fdqp.hrep` shows the equivalence) and
 :meth:`ForceDistributionQP.solve` over the vertices, as the paper writes it
 (:mod:`fallctl.maths.fdqp.vertex_form`). The default solver has two stages: an LP (Clp) for
-the largest k, then the balance QP (Clarabel) at k >= (1 - k_slack) k_lp. OSQP is not
-offered: it was measured failing on this problem.
+the largest k, then the balance QP (Clarabel, or DAQP: ``FdqpConfig.qp_solver``) at
+k >= (1 - k_slack) k_lp. OSQP is not offered: it was measured failing on this problem.
 
 A solve raises only on invalid input; an infeasible or failed problem gives a result with
 ``success=False``, ``status`` and ``reason`` (see :mod:`fallctl.maths.fdqp.result`).
@@ -31,6 +31,7 @@ from pydrake.solvers import ClarabelSolver, ClpSolver, MathematicalProgram, Solv
 from fallctl.errors import (
     GravitySupportInfeasibleError,
 )
+from fallctl.maths.dense_qp import DaqpWithFallback, ResultView
 from fallctl.maths.fdqp.assembly import assemble
 from fallctl.maths.fdqp.config import FdqpConfig
 from fallctl.maths.fdqp.hrep import HrepProgram
@@ -75,6 +76,7 @@ class ForceDistributionQP:
         self._last = ""
         self.n_builds = 0
         self._clarabel, self._clp = ClarabelSolver(), ClpSolver()
+        self.n_solver_fallbacks = 0  # balance-QP solves DAQP missed, redone by Clarabel
         self._options = SolverOptions()
         self._options_loose = SolverOptions()
         for name in ("tol_gap_abs", "tol_gap_rel", "tol_feas"):
@@ -234,7 +236,16 @@ class ForceDistributionQP:
         """Stage two (eq. 28): the balance QP at k >= k_lb, retried at a looser tolerance."""
         s_g, s_a, k_lb = scales
         qp.write(inputs, s_g, s_a, k_lb, self.config.k_max, pairs, hard=hard)
-        res = self._clarabel.Solve(qp.prog, None, self._options)
+        if self.config.qp_solver == "daqp":
+            if qp.daqp is None:  # once per program: its bindings read
+                qp.daqp = DaqpWithFallback(qp.prog, self._clarabel, self._options)
+            before = qp.daqp.n_fallbacks
+            res = ResultView(qp.daqp.solve())
+            self.n_solver_fallbacks += qp.daqp.n_fallbacks - before
+            if res.is_success() or res.infeasible:
+                return res
+        else:
+            res = self._clarabel.Solve(qp.prog, None, self._options)
         if not res.is_success():
             # Clarabel can run out of iterations (or progress) on degenerate re-plans of the
             # wall fall (k = 0 steps); a looser tolerance solves most of them.

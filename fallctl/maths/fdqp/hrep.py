@@ -96,6 +96,7 @@ class HrepProgram:
         self.moments = moments
         nx = self.k_index + 1 + (6 if moments else 0)
         self.prog = MathematicalProgram()
+        self.daqp = None  # a dense_qp.DaqpWithFallback, made by the first DAQP solve
         self.x = self.prog.NewContinuousVariables(nx, "x")
         n_eq = 12 if moments else 6
         self.A_eq = np.zeros((n_eq, nx), order="F")

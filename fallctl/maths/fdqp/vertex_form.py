@@ -44,6 +44,7 @@ class VertexProgram:
             self.rows, nx = self.rows + 6, nx + 6
         rows = self.rows
         self.prog = MathematicalProgram()
+        self.daqp = None  # a dense_qp.DaqpWithFallback, made by the first DAQP solve
         self.x = self.prog.NewContinuousVariables(nx, "x")
         self.eq = self.prog.AddLinearEqualityConstraint(
             np.zeros((rows, nx), order="F"), np.zeros(rows), self.x
