@@ -188,17 +188,22 @@ def daqp_solve(
     """
     reader = prog if isinstance(prog, ProgramReader) else ProgramReader(prog)
     m = reader.matrices()
-    upper = np.clip(np.concatenate([m.x_upper, m.upper]), -_DAQP_INF, _DAQP_INF)
-    lower = np.clip(np.concatenate([m.x_lower, m.lower]), -_DAQP_INF, _DAQP_INF)
-    sense = np.where(lower == upper, _EQUALITY, 0).astype(np.intc)
+    # np.clip's wrapper costs ~10 us a call: clip in place with the two ufuncs.
+    upper = np.concatenate([m.x_upper, m.upper])
+    lower = np.concatenate([m.x_lower, m.lower])
+    for bounds in (upper, lower):
+        np.minimum(bounds, _DAQP_INF, out=bounds)
+        np.maximum(bounds, -_DAQP_INF, out=bounds)
+    sense = (lower == upper).astype(np.intc)
+    sense *= _EQUALITY
     start = None if x_start is None else np.asarray(x_start, float)
-    if start is not None and (start.shape != m.b.shape or not np.all(np.isfinite(start))):
+    if start is not None and (start.shape != m.b.shape or not np.isfinite(start).all()):
         start = None
     x, _, exitflag, info = daqp.solve(
         m.Q, m.b, m.A, upper, lower, sense, primal_start=start, **settings
     )
     x = np.asarray(x, float)
-    ok = exitflag in (1, 2) and bool(np.all(np.isfinite(x)))
+    ok = exitflag in (1, 2) and bool(np.isfinite(x).all())
     fallback = start if start is not None else np.zeros_like(m.b)
     return DenseQpResult(
         ok,

@@ -108,8 +108,12 @@ def check_problem(problem: LimbProblem) -> tuple[LimbProblem, str]:
         raise PreviewShapeError(
             f"limb '{problem.limb}': G_c {G.shape} and h_c {h.shape} must be (m, 3) and (m,)"
         )
-    bad = [k for k, v in arrays.items() if not np.all(np.isfinite(v))]
-    reason = f"limb '{problem.limb}': non-finite {', '.join(bad)}" if bad else ""
+    reason = ""
+    # One sum screens all five (a NaN or an inf anywhere makes it non-finite; the values,
+    # forces of 1e2-1e4 N, cannot overflow); the names only when it fails.
+    if not np.isfinite(sum(float(v.sum()) for v in arrays.values())):
+        bad = [k for k, v in arrays.items() if not np.isfinite(v).all()]
+        reason = f"limb '{problem.limb}': non-finite {', '.join(bad)}"
     # Unit-norm rows: margins then read in N and OSQP needs no equilibration.
     norms = np.linalg.norm(G, axis=1)
     norms[~(norms > 1e-12)] = 1.0
@@ -165,10 +169,11 @@ class LimbMpc:
             ]
         )
         self._U_prev: np.ndarray | None = None
+        self._Q_scaled = 2.0 * self.cost_scale * self.Q
         self._prog = MathematicalProgram()
         self._U = self._prog.NewContinuousVariables(3 * cfg.N, f"U_{limb}")
         self._cost = self._prog.AddQuadraticCost(
-            2.0 * self.cost_scale * self.Q, np.zeros(3 * cfg.N), self._U, is_convex=True
+            self._Q_scaled, np.zeros(3 * cfg.N), self._U, is_convex=True
         )
         self._patterns: dict[int, BlockPattern] = {}
         A0 = self._pattern(row_count(1, cfg.row_capacity)).A
@@ -211,8 +216,10 @@ class LimbMpc:
         A = self._pattern(G.shape[0]).fill([G])
         self._con.evaluator().UpdateCoefficients(A, np.full_like(ub, -np.inf), ub)
         lin = self.L @ np.concatenate((problem.s0, problem.sdot0_c, problem.g_c))
-        scale = 2.0 * self.cost_scale
-        self._cost.evaluator().UpdateCoefficients(scale * self.Q, scale * lin, 0.0, True)
+        # The Hessian is fixed: its scaled copy is made once, only l changes.
+        self._cost.evaluator().UpdateCoefficients(
+            self._Q_scaled, 2.0 * self.cost_scale * lin, 0.0, True
+        )
 
     def initial_guess(self) -> np.ndarray | None:
         """Previous plan shifted by one step, its last force repeated (None if cold)."""
@@ -263,7 +270,7 @@ def finish_result(
     """Check a solver answer (U (3N,) [N]) against ``problem`` and pack it in a result."""
     N, status = config.N, solved.status
     U = np.asarray(solved.U, dtype=float).reshape(N, 3)
-    if not np.all(np.isfinite(U)):
+    if not np.isfinite(U).all():
         return failed_result(problem.limb, N, status, f"limb '{problem.limb}': NaN plan", start)
     violation = float(np.max(U @ problem.G_c.T - problem.h_c))
     reason = ""
