@@ -28,6 +28,9 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 COMPONENTS = ("bench_polytope.py", "bench_fdqp.py", "bench_lmpc.py")
 FORMS = ("vertex", "hrep")
+# Planner variants measured on this tree only (bench_planner.VARIANTS), each printed
+# against the before tree's default H-form.
+AFTER_ONLY = ("hrep-fdqp-daqp",)
 STAGES = ("polytopes", "fdqp", "lmpc", "recombine")
 PERIOD_S = 0.015
 
@@ -74,7 +77,8 @@ def planner_times(old: Path, rounds: int, repeat: int) -> dict:
         for i in range(rounds):
             for tree, src in (("before", old), ("after", None)):
                 path = Path(tmp) / f"{tree}{i}.json"
-                args = ("--repeat", str(repeat), "--json", str(path))
+                forms = FORMS + (AFTER_ONLY if src is None else ())
+                args = ("--repeat", str(repeat), "--json", str(path), "--forms", *forms)
                 run(HERE / "bench_planner.py", *args, src=src)
                 for form, rows in json.loads(path.read_text()).items():
                     acc = out[tree].setdefault(form, {})
@@ -85,13 +89,20 @@ def planner_times(old: Path, rounds: int, repeat: int) -> dict:
 
 
 def print_planner(times: dict) -> None:
-    """Issue 13's planning rows: before / after median, p99, max [ms] and the ratios."""
+    """Issue 13's planning rows: before / after median, p99, max [ms] and the ratios.
+
+    Each form against the same form before; each of ``AFTER_ONLY`` against the H-form
+    before (the default then and now).
+    """
     header = f"{'before median/p99/max':>24}{'after median/p99/max':>24}"
     print(f"{'[ms]':<22}{header}  ratio (median, p99)")
-    for form in FORMS:
-        print(f"-- fdqp_form {form}")
+    pairs = [(form, form) for form in FORMS] + [("hrep", v) for v in AFTER_ONLY]
+    for old, form in pairs:
+        if form not in times["after"]:
+            continue
+        print(f"-- {form}" + (f" (before: {old})" if old != form else ""))
         for row in ("total", *STAGES):
-            b = np.asarray(times["before"][form][row]) * 1e3
+            b = np.asarray(times["before"][old][row]) * 1e3
             a = np.asarray(times["after"][form][row]) * 1e3
             cells = [(np.median(v), np.percentile(v, 99), v.max()) for v in (b, a)]
             name = "whole step" if row == "total" else f"  {row}"
@@ -100,7 +111,10 @@ def print_planner(times: dict) -> None:
                 + "".join(f"{m:9.2f} /{p:6.2f} /{x:6.1f}" for m, p, x in cells)
                 + f"   {cells[1][0] / cells[0][0]:5.2f} {cells[1][1] / cells[0][1]:5.2f}"
             )
-        over = [int(np.sum(np.asarray(times[t][form]["total"]) > PERIOD_S)) for t in times]
+        over = [
+            int(np.sum(np.asarray(times[t][f]["total"]) > PERIOD_S))
+            for t, f in (("before", old), ("after", form))
+        ]
         n = len(times["after"][form]["total"])
         print(f"{'  steps over 15 ms':<22}{over[0]:>24}{over[1]:>24}   of {n}")
 

@@ -9,7 +9,10 @@ Hessian diagonal, <= 5e-3 N against Clarabel at 1e-12: tests/test_lmpc.py's F_TO
 import dataclasses
 
 import numpy as np
+import pytest
 
+from fallctl.config import load_scenario
+from fallctl.errors import ScenarioError
 from fallctl.maths.fdqp.config import FdqpConfig
 from fallctl.maths.lmpc.config import LmpcConfig
 from fallctl.maths.planner import PlannerConfig, ReducedModelPlanner, nearest_surfaces
@@ -100,3 +103,16 @@ def test_daqp_balance_qp_finds_clarabels_k_and_shares(wall_impact):
     assert n_below_cap >= 3
     assert worst["k"] < 1e-8 and worst["f_g"] < 1e-3 and worst["f_a"] < 1e-3
     assert fast.fdqp.n_solver_fallbacks == 0
+
+
+def test_the_solver_options_come_from_a_scenario_and_bad_ones_name_their_key():
+    s = load_scenario(text="lmpc: {solver: osqp}\nfdqp: {qp_solver: daqp}")
+    cfg = s.planner_config()
+    assert cfg.lmpc.solver == "osqp" and cfg.fdqp.qp_solver == "daqp"
+    assert PlannerConfig().lmpc.solver == "daqp" and PlannerConfig().fdqp.qp_solver == "clarabel"
+    for text, key in (
+        ("lmpc: {solver: cvx}", "LmpcConfig.solver"),
+        ("fdqp: {qp_solver: osqp}", "FdqpConfig.qp_solver"),
+    ):
+        with pytest.raises(ScenarioError, match=key):
+            load_scenario(text=text)
