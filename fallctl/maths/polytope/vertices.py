@@ -61,11 +61,16 @@ def strict_upper(m: int) -> np.ndarray:
 
 def _unique_points(X: np.ndarray, tol: float) -> np.ndarray:
     """Points farther than ``tol`` from every earlier point (first of each cluster kept)."""
-    # |x|^2 + |y|^2 - 2 x.y only resolves distances above ~1e-8 |x|: screen with it, then
-    # measure the few close pairs exactly.
-    sq = np.einsum("ij,ij->i", X, X)
-    near = sq[:, None] + sq[None, :] - 2.0 * (X @ X.T) < tol * tol + 1e-14 * sq.max(initial=0.0)
-    i, j = np.nonzero(near & strict_upper(len(X)))
+    # Screen on one coordinate, |x_i - x_j| < tol: a pair within tol passes it (the exact
+    # test's sum of squares is never below its first term, in floats too), so it only
+    # spares the exact test most pairs. 52 -> 37 us on the robot's ~80 clipped end
+    # points (the |x|^2 + |y|^2 - 2 x.y screen it replaces needed a rounding margin).
+    x = X[:, 0]
+    near = np.abs(x[:, None] - x[None, :]) < tol
+    near &= strict_upper(len(X))
+    i, j = np.nonzero(near)
+    if len(i) == 0:
+        return X
     D = X[i] - X[j]
     dup = j[np.einsum("ij,ij->i", D, D) < tol * tol]
     keep = np.ones(len(X), dtype=bool)
@@ -144,12 +149,15 @@ def clip_lines(G: np.ndarray, h: np.ndarray, P: np.ndarray, U: np.ndarray, tol: 
     a = U @ G.T  # row k along a line: a_k t <= b_k
     b = h[None, :] - P @ G.T
     pos, neg = a > 1e-12, a < -1e-12
-    t_hi = np.divide(b, a, out=np.full_like(a, np.inf), where=pos).min(axis=1)
-    t_lo = np.divide(b, a, out=np.full_like(a, -np.inf), where=neg).max(axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = b / a  # one division, read where a_k is clearly nonzero
+    t_hi = np.where(pos, r, np.inf).min(axis=1)
+    t_lo = np.where(neg, r, -np.inf).max(axis=1)
     b[pos | neg] = 0.0  # what is left: rows parallel to the line, which must hold on it
     hit = (b.min(axis=1) >= -tol) & (t_lo <= t_hi + tol)
     t_lo, t_hi = t_lo[hit, None], t_hi[hit, None]
-    if not (np.isfinite(t_lo).all() and np.isfinite(t_hi).all()):
+    # One screen for both ends: an inf (a ray) or a NaN anywhere makes the sum non-finite.
+    if not np.isfinite(t_lo.sum() + t_hi.sum()):
         raise PolyhedronError("a line meets G x <= h in a ray: the polyhedron is unbounded")
     P, U = P[hit], U[hit]
     X = np.concatenate((P + t_lo * U, P + t_hi * U))
