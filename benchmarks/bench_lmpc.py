@@ -4,8 +4,10 @@ Run: ``python benchmarks/bench_lmpc.py [--episodes 6] [--no-pin]``
 
 Problems come from a reduced-model wall fall (39 kg, 1 m/s, tests/test_lmpc.py) re-planned
 every 15 ms, with 5-46 polytope rows per limb like the real torque-limited polytopes.
-By default the process is pinned to one core; the thread mode is also run on all cores.
-Prints medians, p99 and ratios; not a test.
+One limb with each solver (``lmpc.solver``: DAQP, the default, and OSQP through Drake,
+with OSQP's setup / iteration breakdown), then the four-limb modes with the default
+solver. By default the process is pinned to one core; the thread mode is also run on all
+cores. Prints medians, p99 and ratios; not a test.
 """
 
 import argparse
@@ -70,10 +72,13 @@ def bench_one_limb(eps, config):
                 r = mpc.solve(p)
                 warm.append(time.perf_counter() - t0)
                 iters.append(r.iterations)
+                if config.solver != "osqp":
+                    continue
                 # Breakdown of the same warm solve (OSQP's own clock).
                 mpc._U_prev = np.r_[r.U.ravel()[3:], r.U.ravel()[-3:]]  # noqa: SLF001
                 mpc.update(p)
-                res = mpc._solver.Solve(mpc._prog, mpc.initial_guess(), mpc._options)  # noqa: SLF001
+                osqp = mpc._solver  # noqa: SLF001
+                res = osqp.osqp.Solve(mpc.program, mpc.initial_guess(), osqp.osqp_options)
                 d = res.get_solver_details()
                 setup.append(d.setup_time)
                 solve.append(d.solve_time)
@@ -103,7 +108,7 @@ def bench_modes(eps, config, modes):
 def gil_probe(eps):
     """Rate of a pure-Python counter thread while the main thread is inside one long
     ``OsqpSolver.Solve`` (20000 iterations), relative to its rate during a sleep."""
-    config = LmpcConfig(eps_abs=1e-12, eps_rel=1e-12, max_iter=20000)
+    config = LmpcConfig(eps_abs=1e-12, eps_rel=1e-12, max_iter=20000, solver="osqp")
     mpc = LimbMpc(M, config, "lh")
     mpc.update(eps[0][0][0])
     count, stop = [0], threading.Event()
@@ -124,7 +129,8 @@ def gil_probe(eps):
         th.join()
         return (c1 - c0) / (t1 - t0), t1 - t0
 
-    solve_rate, dt = rate(lambda: mpc._solver.Solve(mpc._prog, None, mpc._options))  # noqa: SLF001
+    osqp = mpc._solver  # noqa: SLF001
+    solve_rate, dt = rate(lambda: osqp.osqp.Solve(mpc.program, None, osqp.osqp_options))
     sleep_rate, _ = rate(lambda: time.sleep(dt))
     return solve_rate / sleep_rate, dt
 
@@ -143,17 +149,23 @@ def main():
     print(f"{sum(len(s) for s in eps)} re-plans, polytope rows {min(n_rows)}-{max(n_rows)}")
     config = LmpcConfig()
 
-    print("\n-- one limb (45 variables, 15 m rows)")
-    cold, warm, setup, solve, iters = bench_one_limb(eps, config)
+    osqp = LmpcConfig(solver="osqp")
+    print("\n-- one limb (45 variables, 15 m rows), OSQP through Drake")
+    cold, warm_osqp, setup, solve, iters = bench_one_limb(eps, osqp)
     ref = stats("cold (no initial guess)", cold)
-    stats("warm (shifted previous plan)", warm, ref)
+    ref_osqp = stats("warm (shifted previous plan)", warm_osqp, ref)
     stats("  of which OSQP setup (workspace, KKT)", setup)
     stats("  of which OSQP ADMM iterations", solve)
     print(f"{'  iterations':<44} median {np.median(iters):.0f}  p99 {np.percentile(iters, 99):.0f}")
-    padded = bench_one_limb(eps, LmpcConfig(row_capacity=48))[1]
-    stats("warm, rows padded to 48 (row_capacity=48)", padded, np.median(warm) * 1e3)
+    padded = bench_one_limb(eps, LmpcConfig(row_capacity=48, solver="osqp"))[1]
+    stats("warm, rows padded to 48 (row_capacity=48)", padded, ref_osqp)
+    print("\n-- one limb, DAQP reading the program (default), ratios to OSQP warm")
+    cold, warm, _, _, iters = bench_one_limb(eps, config)
+    stats("cold (no initial guess)", cold, ref_osqp)
+    stats("warm (shifted previous plan)", warm, ref_osqp)
+    print(f"{'  iterations':<44} median {np.median(iters):.0f}  p99 {np.percentile(iters, 99):.0f}")
 
-    print("\n-- four limbs")
+    print(f"\n-- four limbs (lmpc.solver {config.solver})")
     times = bench_modes(eps, config, ("sequential", "threads", "stacked"))
     ref = stats("sequential", times["sequential"])
     stats("threads (2 workers)", times["threads"], ref)

@@ -147,11 +147,13 @@ class LimbMpcSet:
     Modes: ``"sequential"`` (one :class:`~fallctl.lmpc.LimbMpc` per limb, in turn),
     ``"threads"`` (the same objects in a thread pool) and ``"stacked"`` (one
     :class:`StackedLmpc`). Default ``"sequential"``: on the 2-core target
-    (benchmarks/bench_lmpc.py) it and ``"stacked"`` tie on the median (1.7 ms for four
-    limbs) but stacked has a worse p99 (6 ms vs 4 ms: the hardest limb sets the iteration
-    count of the whole QP); threads are 1.1-1.3x slower because Drake's ``Solve`` holds
-    the GIL. ``"sequential"`` and ``"threads"`` share the per-limb programs and warm starts;
-    ``"stacked"`` keeps its own.
+    (benchmarks/bench_lmpc.py) with OSQP it and ``"stacked"`` tied on the median (1.7 ms
+    for four limbs) but stacked had a worse p99 (6 ms vs 4 ms: the hardest limb sets the
+    iteration count of the whole QP); with DAQP (the default ``LmpcConfig.solver``)
+    stacked is 2.6x slower (one dense 180-variable QP with ~1500 rows instead of four
+    45-variable ones; measured under load, 20 re-plans); threads are 1.1-1.3x slower
+    because the solves hold the GIL. ``"sequential"`` and ``"threads"`` share the per-limb
+    programs and warm starts; ``"stacked"`` keeps its own.
 
     Parameters
     ----------

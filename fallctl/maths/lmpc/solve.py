@@ -45,10 +45,11 @@ class LmpcSolver:
     def __init__(self, prog: MathematicalProgram, config: LmpcConfig):
         self.name = config.solver
         self._prog = prog
-        self._osqp, self._options = OsqpSolver(), osqp_options(config)
+        # OSQP is the solver of "osqp" and DAQP's fallback (public: benchmarks time it).
+        self.osqp, self.osqp_options = OsqpSolver(), osqp_options(config)
         self._daqp = None
         if config.solver == "daqp":
-            self._daqp = DaqpWithFallback(prog, self._osqp, self._options)
+            self._daqp = DaqpWithFallback(prog, self.osqp, self.osqp_options)
 
     @property
     def n_fallbacks(self) -> int:
@@ -61,7 +62,7 @@ class LmpcSolver:
             r = self._daqp.solve(guess)
             U = r.x if r.success else np.full(self._prog.num_vars(), np.nan)
             return SolveOutcome(U, r.success, f"DAQP {r.status}", r.iterations)
-        result = self._osqp.Solve(self._prog, guess, self._options)
+        result = self.osqp.Solve(self._prog, guess, self.osqp_options)
         iterations = int(getattr(result.get_solver_details(), "iter", -1))
         # U is the program's only variable: get_x_val() is it, without a lookup.
         return SolveOutcome(
