@@ -101,11 +101,12 @@ def print_planner(times: dict) -> None:
         if form not in times["after"]:
             continue
         print(f"-- {form}" + (f" (before: {old})" if old != form else ""))
-        for row in ("total", *STAGES):
+        for row in ("total", "cpu", *STAGES):
             b = np.asarray(times["before"][old][row]) * 1e3
             a = np.asarray(times["after"][form][row]) * 1e3
             cells = [(np.median(v), np.percentile(v, 99), v.max()) for v in (b, a)]
-            name = "whole step" if row == "total" else f"  {row}"
+            # The process CPU time leaves out the waits for a core on a loaded machine.
+            name = {"total": "whole step", "cpu": "  (CPU time)"}.get(row, f"  {row}")
             print(
                 f"{name:<22}"
                 + "".join(f"{m:9.2f} /{p:6.2f} /{x:6.1f}" for m, p, x in cells)
