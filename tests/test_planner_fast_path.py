@@ -15,6 +15,7 @@ from fallctl.config import load_scenario
 from fallctl.errors import ScenarioError
 from fallctl.maths.fdqp.config import FdqpConfig
 from fallctl.maths.lmpc.config import LmpcConfig
+from fallctl.maths.lmpc.limb import LimbMpc, LimbProblem
 from fallctl.maths.planner import PlannerConfig, ReducedModelPlanner, nearest_surfaces
 from fallctl.model.spec import LIMB_NAMES
 from fallctl.model.world import GRAVITY_W as GRAVITY
@@ -116,3 +117,17 @@ def test_the_solver_options_come_from_a_scenario_and_bad_ones_name_their_key():
     ):
         with pytest.raises(ScenarioError, match=key):
             load_scenario(text=text)
+
+
+def test_an_infeasible_limb_plan_fails_naming_the_solver_exit():
+    """An empty polytope (u_x <= -1 and -u_x <= -1): no plan, DAQP's exit as the reason."""
+    G_c = np.array([[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+    h_c = np.array([-1.0, -1.0, 10.0, 10.0])
+    problem = LimbProblem("lh", np.zeros(3), np.array([1.0, 0.0, 0.0]), np.zeros(3), G_c, h_c)
+    for solver in ("daqp", "osqp"):
+        mpc = LimbMpc(39.0, LmpcConfig(solver=solver), "lh")
+        r = mpc.solve(problem)
+        assert not r.success and "lh" in r.reason
+        assert r.status.startswith(solver.upper()) and r.status.split()[1] in r.reason
+        assert np.isnan(r.U).all() or solver == "osqp"  # OSQP leaves its last iterate
+    assert mpc.n_solver_fallbacks == 0

@@ -271,7 +271,9 @@ def finish_result(
     N, status = config.N, solved.status
     U = np.asarray(solved.U, dtype=float).reshape(N, 3)
     if not np.isfinite(U).all():
-        return failed_result(problem.limb, N, status, f"limb '{problem.limb}': NaN plan", start)
+        # A failed DAQP solve has no plan (NaN): its exit is the reason.
+        what = "NaN plan" if solved.success else status
+        return failed_result(problem.limb, N, status, f"limb '{problem.limb}': {what}", start)
     violation = float(np.max(U @ problem.G_c.T - problem.h_c))
     reason = ""
     if not solved.success:
