@@ -62,7 +62,11 @@ class FdqpConfig:
         own looseness along the flat directions is ~0.5 N, see ``clarabel_tol``); but in
         the 6 states where k is capped at k_max (low speed), eq. 28 leaves the braking
         split between hands and feet free, and the two solvers pick different points of
-        that optimal face: braking shares up to 102 N apart of a 1080 N total. A
+        that optimal face: braking shares up to 102 N apart of a 1080 N total. There
+        Clarabel at 1e-10 and 1e-12 agree (to 5e-4 scaled units, x_a = f_a / s_a): an
+        interior-point method tends to the centre of the optimal face; the default 1e-8
+        stops up to 1.5 units short of that limit, DAQP (an active-set method, the
+        objective within 6e-7 of the limit's) lands 0.1-3.0 units away from it. A
         different tie-break, as between the two forms
         (``PlannerConfig.fdqp_form``), hence not the default.
     k_slack : float
