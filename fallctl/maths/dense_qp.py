@@ -22,7 +22,10 @@ sideways off the wall; tightening to 1e-5 cut the error to 0.02 m/s^2 at 13 ms p
 (p99 280 ms). Clarabel (interior point) is exact but took 6-27 ms per tick on the loaded
 2-core machine. DAQP found the same solution as Clarabel (to 4e-4 relative, Clarabel's
 own tolerance) in 0.4 ms median, cold. Drake 1.51 has no dense active-set QP solver of
-its own, hence this adapter; tests check DAQP against Clarabel on the same program.
+its own, hence this adapter; tests check DAQP against Clarabel on the same program. The
+planner's limb MPCs (eq. 32-36) are solved the same way (:class:`DaqpWithFallback`, OSQP
+for the solves DAQP misses): Drake's ``OsqpSolver`` rebuilds its workspace at every
+``Solve``.
 """
 
 from __future__ import annotations
@@ -89,7 +92,7 @@ class ProgramReader:
     Which variables each cost and constraint binds is looked up once, here (0.28 ms of
     the 0.7 ms DAQP solve of a whole-body QP tick when done per tick), and kept as a
     slice when they are consecutive (a limb MPC's 45 forces, one binding each: its read
-    fell from 50 to ~15 us, fancy indexing and ``np.ix_`` being most of it);
+    fell from 50 to 33 us, ``np.ix_`` and fancy indexing being most of the difference);
     :meth:`matrices` then reads the current coefficients (0.10 ms for the whole-body QP),
     so a program updated in place is read in place every tick. The same values are
     written either way (a slice and an index array address the same entries).
