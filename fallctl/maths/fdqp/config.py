@@ -58,7 +58,7 @@ class FdqpConfig:
         ``ForceDistributionQP.n_solver_fallbacks``). Measured on the 65 recorded states of
         the paper's wall fall (H-form, loaded 2-core machine): DAQP 0.50 ms median /
         0.77 ms p99 against Clarabel's 1.23 / 1.72 ms (the FDQP stage: 1.20 vs 1.96 ms
-        median), the same k (to 1e-8 relative) and gravity shares within 0.9 N (Clarabel's
+        median), the same k (to 5e-8 relative) and gravity shares within 0.9 N (Clarabel's
         own looseness along the flat directions is ~0.5 N, see ``clarabel_tol``); but in
         the 6 states where k is capped at k_max (low speed), eq. 28 leaves the braking
         split between hands and feet free, and the two solvers pick different points of
@@ -66,7 +66,7 @@ class FdqpConfig:
         Clarabel at 1e-10 and 1e-12 agree (to 5e-4 scaled units, x_a = f_a / s_a): an
         interior-point method tends to the centre of the optimal face; the default 1e-8
         stops up to 1.5 units short of that limit, DAQP (an active-set method, the
-        objective within 6e-7 of the limit's) lands 0.1-3.0 units away from it. A
+        objective within 6e-7 of the limit's) lands 0.08-3.0 units away from it. A
         different tie-break, as between the two forms
         (``PlannerConfig.fdqp_form``), hence not the default.
     k_slack : float
