@@ -74,8 +74,10 @@ class LmpcConfig:
     solver : str
         ``"daqp"`` (default): the limb's ``MathematicalProgram`` read as dense matrices
         (`fallctl.maths.dense_qp`) and solved by DAQP, a dense dual active-set method
-        (exact), warm-started from the shifted previous plan; a solve DAQP cannot finish
-        is redone by OSQP through Drake and counted (``LimbMpc.n_solver_fallbacks``).
+        (exact), given the shifted previous plan as its start (which changes neither the
+        plan, to the bit, nor the time: four limbs 1.16 ms warm vs 1.08 ms cold on the
+        recorded states); a solve DAQP cannot finish is redone by OSQP through Drake and
+        counted (``LimbMpc.n_solver_fallbacks``).
         ``"osqp"``: Drake's ``OsqpSolver`` with the options below. Measured on the 65
         recorded states of the paper's wall fall (249 limb solves, loaded 2-core
         machine): DAQP 0.16 ms median / 0.43 ms p99 a limb (reading the program
