@@ -65,6 +65,22 @@ def test_csv_agrees_with_each_runs_metrics_json(comparison):
             assert r[key] == expected, (r["run"], key)
 
 
+def test_rows_carry_each_runs_deadline_accounting(comparison):
+    """The planner's and the QP's timing counts reach the rows (so campaigns show them per
+    fall) and agree with each run's summary.json: the steps over the period are a subset
+    of the steps; pd, with neither, has empty cells."""
+    out = comparison[0]
+    for r in read_metrics_csv(out / "metrics.csv"):
+        summary = json.loads((out / r["run"] / "summary.json").read_text())
+        if r["controller"] == "pd":
+            assert r.get("planner_steps") is None and r.get("qp_ticks_over_period") is None
+            continue
+        assert r["planner_steps"] == summary["planner_steps"] > 0
+        assert 0 <= r["planner_steps_over_period"] <= r["planner_steps"]
+        assert r["qp_ticks_over_period"] == summary["qp_ticks_over_period"] <= r["qp_solves"]
+        assert r["planner_step_time_p50_ms"] <= r["planner_step_time_max_ms"]
+
+
 def test_csv_round_trip(tmp_path):
     rows = [
         {"scenario": "a", "controller": "pd", "status": "ok", "x": 0.1 + 0.2, "flag": True},

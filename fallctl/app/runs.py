@@ -78,7 +78,32 @@ def fall_row(
         "wall_time_s": s["wall_time_s"],
     }
     row.update(metrics.as_row())
+    row.update({k: s[k] for k in DEADLINE_COLUMNS if k in s})
     return row
+
+
+# The loop's own accounting, copied from summary.json so that a campaign shows it per fall:
+# wall times of the planning steps and QP ticks, the steps and ticks over their period
+# (the held plan then), the planner's and the solvers' fallbacks, the real-time factor.
+# Controllers without a planner (or without a QP) have no such keys: the cells stay empty.
+DEADLINE_COLUMNS = (
+    "real_time_factor",
+    "qp_solves",
+    "qp_failures",
+    "qp_solver_fallbacks",
+    "qp_tick_time_p50_ms",
+    "qp_tick_time_p99_ms",
+    "qp_tick_time_max_ms",
+    "qp_ticks_over_period",
+    "planner_steps",
+    "planner_fallbacks",
+    "planner_solver_fallbacks",
+    "planner_step_time_p50_ms",
+    "planner_step_time_p99_ms",
+    "planner_step_time_max_ms",
+    "planner_steps_over_period",
+    "planner_overrun_holds",
+)
 
 
 def exception_message(exc: BaseException) -> str:
@@ -87,4 +112,4 @@ def exception_message(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {message}"
 
 
-__all__ = ["exception_message", "fall_row"]
+__all__ = ["DEADLINE_COLUMNS", "exception_message", "fall_row"]
