@@ -17,6 +17,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from fallctl.errors import FallctlError, ScenarioError
+from fallctl.maths.contact_point import (
+    CONTACT_POINT_MODES,
+    DEFAULT_CONTACT_BAND_M,
+    ContactPoint,
+    contact_limb_terms,
+    nominal_contact_point,
+    touching_contact_point,
+)
 from fallctl.maths.fdqp.distribution import FdqpConfig, ForceDistribution, ForceDistributionQP
 from fallctl.maths.lmpc.limb import LimbProblem, LimbResult, LmpcConfig
 from fallctl.maths.lmpc.multi import LimbMpcSet
@@ -73,6 +81,11 @@ class PlannerConfig:
     without), braking shares by 4.6 % of k M |sdot0| (17.7 % without): with 4 limbs the 12
     gravity-force components meet 6 rows (eq. 22, 22'), so 6 directions stay free to the
     tie-break (see ``fdqp_form`` for why that no longer moves the outcome).
+    ``contact_point``: the point each limb plans with (eq. 8's J_c, eq. 9-13, the moment
+    arm of eq. 22'-23'): "nominal" (the paper's: the patch centre, feet flat) or
+    "touching" (the touching corner, edge midpoint or patch centre from the patch
+    corners' gaps to the surface, `fallctl.maths.contact_point`); ``contact_band_m`` [m]:
+    the gap above the closest corner's within which a corner touches ("touching" only).
     """
 
     polytope_method: str = "closed_form"
@@ -83,10 +96,19 @@ class PlannerConfig:
     lmpc_mode: str = "sequential"
     v_stop: float = PAPER_REST_SPEED_MPS
     angular_momentum: bool = False
+    contact_point: str = "nominal"
+    contact_band_m: float = DEFAULT_CONTACT_BAND_M
 
     def __post_init__(self):
         if self.fdqp_form not in ("hrep", "vertex"):
             raise ScenarioError(f"PlannerConfig.fdqp_form: unknown {self.fdqp_form!r}")
+        if self.contact_point not in CONTACT_POINT_MODES:
+            raise ScenarioError(
+                f"planner.contact_point: unknown {self.contact_point!r}, expected one of "
+                + ", ".join(CONTACT_POINT_MODES)
+            )
+        if not 0.0 < self.contact_band_m < float("inf"):
+            raise ScenarioError(f"planner.contact_band_m = {self.contact_band_m} must be > 0 [m]")
 
 
 @dataclass
@@ -97,6 +119,7 @@ class PlanStep:
     s0: np.ndarray
     sdot0: np.ndarray
     limbs: tuple[str, ...]
+    contact_points: dict[str, ContactPoint] = field(default_factory=dict)
     force_maps: dict[str, LimbForceMap] = field(default_factory=dict)
     polytopes: dict[str, LimbPolytope] = field(default_factory=dict)
     limb_errors: dict[str, str] = field(default_factory=dict)
@@ -127,11 +150,18 @@ class ReducedModelPlanner:
         self, snapshot: DynamicsSnapshot, limb: str, surface: Surface, mu: float
     ) -> tuple[LimbForceMap, LimbPolytope]:
         """Force map (eq. 9) and polytope (eq. 13) of one limb; raises FallctlError."""
-        H_c, J_c, Jdot_v_c, c_c = snapshot.limb_terms(self.robot, limb)
+        point = self.contact_point(snapshot, limb, surface)
+        H_c, J_c, Jdot_v_c, c_c = contact_limb_terms(snapshot, self.robot, limb, point)
         fmap = limb_force_map(
             limb, H_c, J_c, Jdot_v_c, c_c, max_condition=self.config.max_condition
         )
         return fmap, self._polytope(fmap, limb, surface, mu)
+
+    def contact_point(self, snapshot: DynamicsSnapshot, limb: str, surface: Surface):
+        """The point ``limb`` plans with (``PlannerConfig.contact_point``)."""
+        if self.config.contact_point == "touching":
+            return touching_contact_point(snapshot, limb, surface, self.config.contact_band_m)
+        return nominal_contact_point(snapshot, limb, surface)
 
     def _polytope(self, fmap: LimbForceMap, limb: str, surface: Surface, mu: float):
         """Eq. 10-13 of one limb from its force map; raises FallctlError."""
@@ -154,7 +184,9 @@ class ReducedModelPlanner:
         t0 = time.perf_counter()
         # The limbs' force maps in one stacked computation (eq. 9, polytope.batch), then
         # each limb's polytope; the same maps as limb_polytope's, to rounding.
-        terms = {limb: snapshot.limb_terms(self.robot, limb) for limb in limbs}
+        points = {c: self.contact_point(snapshot, c, surfaces[c]) for c in limbs}
+        terms = {c: contact_limb_terms(snapshot, self.robot, c, points[c]) for c in limbs}
+        step.contact_points.update(points)
         fmaps = limb_force_maps(terms, max_condition=self.config.max_condition)
         for limb, fmap in fmaps.items():
             if isinstance(fmap, FallctlError):
@@ -180,7 +212,7 @@ class ReducedModelPlanner:
         t0 = time.perf_counter()
         moments = {}
         if self.config.angular_momentum:
-            points = {c: snapshot.p_ee[c] for c in step.polytopes}
+            points = {c: _contact_position(step, snapshot, c) for c in step.polytopes}
             moments = {"contact_points": points, "com": snapshot.com, "L0": snapshot.L}
         sdot0 = snapshot.com_velocity
         if self.config.fdqp_form == "vertex":
@@ -235,7 +267,7 @@ class ReducedModelPlanner:
             t0=snapshot.t,
             g=GRAVITY,
             L0=snapshot.L,
-            contact_points=[snapshot.p_ee[r.limb] for r in results],
+            contact_points=[_contact_position(step, snapshot, r.limb) for r in results],
         )
         step.timings["recombine"] = time.perf_counter() - t0
         step.success = True
@@ -262,6 +294,15 @@ class ReducedModelPlanner:
         self.distribute(snapshot, step)
         self.brake(snapshot, step, warm_start=warm_start)
         return step
+
+
+def _contact_position(step: PlanStep, snapshot: DynamicsSnapshot, limb: str) -> np.ndarray:
+    """[m] The point ``limb`` planned with; the patch centre if ``step`` has none for it.
+
+    (A step whose polytopes a caller filled in has no contact points.)
+    """
+    point = step.contact_points.get(limb)
+    return snapshot.p_ee[limb] if point is None else point.p
 
 
 def nearest_surfaces(
