@@ -15,6 +15,7 @@ from fallctl.config import Scenario
 from fallctl.diagrams.stepping import plant_snapshot, simulate_fall
 from fallctl.diagrams.wall_fall import MakeFallDiagram
 from fallctl.errors import ScenarioError
+from fallctl.maths.contact_point import contact_limb_terms
 from fallctl.maths.planner import PlanStep, ReducedModelPlanner, nearest_surfaces
 from fallctl.model.spec import LIMB_NAMES
 
@@ -65,8 +66,13 @@ def _dump(step: PlanStep, snap, robot, surfaces, mu) -> dict:
     }
     for c in step.limbs:
         idx = robot.limb_joints[c]
-        H_c, J_c, Jd_c, c_c = snap.limb_terms(robot, c)
+        point = step.contact_points[c]
+        H_c, J_c, Jd_c, c_c = contact_limb_terms(snap, robot, c, point)
         entry = {
+            "contact_point": point.kind,
+            "contact_corners": list(point.corners),
+            "contact_point_m": arr(point.p),
+            "corner_gaps_m": arr(point.gaps_m),
             "joints": [robot.joint_names[i] for i in idx],
             "tau_min_Nm": arr(-robot.tau_max[idx]),
             "tau_max_Nm": arr(robot.tau_max[idx]),
@@ -164,8 +170,13 @@ def format_summary(dump: dict) -> str:
         V = np.asarray(e["vertices_N"])
         n_c = np.asarray(e["E_c"])[:, 2]
         normal = V @ n_c
+        corners = ",".join(str(k) for k in e["contact_corners"])
         lines.append(
-            f"  {c} ({e['surface']}): cond(J_c) {e['J_c_condition']:6.1f}, d_c {f0(e['d_c_N'])} N,"
+            f"  {c} ({e['surface']}) at the {e['contact_point']} [{corners}], "
+            f"corner gaps {f0(1e3 * np.asarray(e['corner_gaps_m']))} mm"
+        )
+        lines.append(
+            f"    cond(J_c) {e['J_c_condition']:6.1f}, d_c {f0(e['d_c_N'])} N,"
             f" {len(e['h_c_N'])} rows, {len(V)} vertices, normal force {normal.min():.0f}.."
             f"{normal.max():.0f} N, origin {'inside' if e['origin_in_zonotope'] else 'OUTSIDE'}"
             f" ({e['origin_margin_N']:.0f} N), {e['zonotope_method']}/{e['vertex_method']}"
