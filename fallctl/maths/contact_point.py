@@ -2,13 +2,15 @@ r"""The point each limb plans with: the corner, edge or patch it touches (eq. 7-
 
 The paper plans every limb with one contact point, its end effector, and the feet flat
 (sec. III-IV: eq. 8's J_c and the polytope of eq. 10-13 are those of that one point).
-The robot does not always touch that way. On the paper's wall fall, at the planning
-state, the soles pivot on their toes (pitched 21.5 deg, heels 80.6 mm up, the sole centre
-40 mm above the floor) and stay so through the whole fall, and the palms land corner
-first (16.4 deg off the wall normal). The point the paper plans with is then in the air:
-at the toe-edge midpoint a foot's largest normal force is 2037 N, not the 2725 N of the
-sole centre (-25 %), and the hand share the FDQP plans at the pad-centre polytope's edge
-needs 1.40x the torque limits at the touching corner.
+The robot does not always touch that way. On the paper's wall fall (HRP-4 class), from
+the predicted impact on, the soles pivot on their toe edge (heels 78-100 mm up, the sole
+centre 41 mm above the floor at the impact) until the planner stops, and the palms land
+corner first (the next corner 9 mm further from the wall), roll to an edge and lie flat
+about 0.6 s after the impact. The point the paper plans with is then in the air: at the
+predicted impact a foot's largest normal force is 2035 N at its toe-edge midpoint, not the
+2715 N of the sole centre (-25 %), and over the fall the nominal plan's first hand force
+(the LMPC's u_0) needs up to 1.25x the torque limits at the touching corner, the touching
+plan's at most 0.57x (``benchmarks/bench_contact_point.py``).
 
 Here each limb's point follows the geometry it has: the corners of its contact patch
 (the robot file's ``patch_m``) and the surface it touches or is about to touch. A corner
