@@ -1,10 +1,10 @@
 """The point each limb plans with (fallctl.maths.contact_point), on real plant states.
 
 The states are the paper's wall fall on each robot: the predicted impact, where both
-feet pivot on their toes, and the first millisecond at which a palm touches the wall,
-corner first. The contact-aware polytope is checked against an LP typed from its
-definition (eq. 7-8, 10, 12) with the point's Jacobian taken from the plant, not from the
-snapshot's corners.
+feet pivot on their toes, and the first millisecond at which a palm touches the wall
+(corner first on the HRP-4 class, edge first on the G1). The contact-aware polytope is
+checked against an LP typed from its definition (eq. 7-8, 10, 12) with the point's
+Jacobian taken from the plant, not from the snapshot's corners.
 """
 
 import dataclasses
@@ -173,7 +173,8 @@ def test_tipping_feet_plan_on_the_touching_toe_edge(wall_fall):
 
 
 def test_corner_first_hand_plans_at_the_corner_the_plant_touches(wall_fall):
-    """At the first hand contact the palm touches with one corner, the one planned with."""
+    """At the first hand contact the palm touches with a corner (HRP-4 class: the next is
+    9 mm off the wall) or an edge (G1), and the plant's contact is at a planned corner."""
     state, mu = wall_fall.touch, wall_fall.fall.scenario.contact.mu
     checked = 0
     for hand in HANDS:
