@@ -295,3 +295,17 @@ def test_contact_point_keys_from_a_scenario():
         load_scenario(text="planner: {contact_point: toes}")
     with pytest.raises(ScenarioError, match="planner.contact_band_m"):
         load_scenario(text="planner: {contact_band_m: 0.0}")
+
+
+def test_a_limb_with_bad_corner_arrays_leaves_the_step_with_its_reason(wall_fall):
+    """The planner does not raise: that limb gets an error naming it, the others a polytope."""
+    snap, mu = wall_fall.impact.snap, wall_fall.fall.scenario.contact.mu
+    foot = FEET[0]
+    bad = dataclasses.replace(snap, J_corners=dict(snap.J_corners, **{foot: snap.J_ee[foot]}))
+    planner = ReducedModelPlanner(
+        wall_fall.fall.scene.robot, PlannerConfig(contact_point="touching")
+    )
+    step = planner.new_step(bad, LIMB_NAMES)
+    planner.polytopes(bad, LIMB_NAMES, wall_fall.surfaces, mu, step)
+    assert f"limb '{foot}'" in step.limb_errors[foot] and "J_corners" in step.limb_errors[foot]
+    assert set(step.polytopes) == set(LIMB_NAMES) - {foot}

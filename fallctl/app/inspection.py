@@ -15,7 +15,7 @@ from fallctl.config import Scenario
 from fallctl.diagrams.stepping import plant_snapshot, simulate_fall
 from fallctl.diagrams.wall_fall import MakeFallDiagram
 from fallctl.errors import ScenarioError
-from fallctl.maths.contact_point import contact_limb_terms
+from fallctl.maths.contact_point import contact_limb_terms, nominal_contact_point
 from fallctl.maths.planner import PlanStep, ReducedModelPlanner, nearest_surfaces
 from fallctl.model.spec import LIMB_NAMES
 
@@ -66,7 +66,7 @@ def _dump(step: PlanStep, snap, robot, surfaces, mu) -> dict:
     }
     for c in step.limbs:
         idx = robot.limb_joints[c]
-        point = step.contact_points[c]
+        point = step.contact_points.get(c) or nominal_contact_point(snap, c, surfaces[c])
         H_c, J_c, Jd_c, c_c = contact_limb_terms(snap, robot, c, point)
         entry = {
             "contact_point": point.kind,

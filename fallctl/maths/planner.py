@@ -184,9 +184,14 @@ class ReducedModelPlanner:
         t0 = time.perf_counter()
         # The limbs' force maps in one stacked computation (eq. 9, polytope.batch), then
         # each limb's polytope; the same maps as limb_polytope's, to rounding.
-        points = {c: self.contact_point(snapshot, c, surfaces[c]) for c in limbs}
-        terms = {c: contact_limb_terms(snapshot, self.robot, c, points[c]) for c in limbs}
-        step.contact_points.update(points)
+        terms = {}
+        for c in limbs:
+            try:
+                step.contact_points[c] = self.contact_point(snapshot, c, surfaces[c])
+            except FallctlError as exc:
+                step.limb_errors[c] = str(exc)
+                continue
+            terms[c] = contact_limb_terms(snapshot, self.robot, c, step.contact_points[c])
         fmaps = limb_force_maps(terms, max_condition=self.config.max_condition)
         for limb, fmap in fmaps.items():
             if isinstance(fmap, FallctlError):
