@@ -29,16 +29,31 @@ from fallctl.maths.wbqp.qp import WbqpConfig, WholeBodyQP
 
 
 def load_old_qp(src: str):
-    """The WholeBodyQP class of the fallctl tree at ``src``.
+    """The WholeBodyQP class of the fallctl tree at ``src``, with that tree's own maths.
 
-    Only its ``fallctl/maths/wbqp/qp.py`` is loaded from ``src``: the fallctl modules it
-    imports come from the installed fallctl (main's qp.py imports only ``fallctl.errors``).
+    ``fallctl.maths`` is imported again from ``src`` (its modules swapped out of
+    ``sys.modules`` while it loads, then put back), so the old QP runs with the helpers of
+    its own tree (steps, servo bound, dense QP reader) even where their signatures have
+    changed since; the rest of fallctl (errors) is this tree's.
     """
-    path = Path(src) / "fallctl" / "maths" / "wbqp" / "qp.py"
-    spec = importlib.util.spec_from_file_location("wbqp_before", path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["wbqp_before"] = module
-    spec.loader.exec_module(module)
+    import fallctl.maths as maths
+
+    prefix = "fallctl.maths."
+    saved_path = list(maths.__path__)
+    saved = {k: v for k, v in sys.modules.items() if k.startswith(prefix)}
+    for name in saved:
+        del sys.modules[name]
+    maths.__path__[:] = [str(Path(src) / "fallctl" / "maths")]
+    try:
+        module = importlib.import_module("fallctl.maths.wbqp.qp")
+    finally:
+        for name in [k for k in sys.modules if k.startswith(prefix)]:
+            del sys.modules[name]
+        sys.modules.update(saved)
+        maths.__path__[:] = saved_path
+        for name, mod in saved.items():
+            if name.count(".") == 2:
+                setattr(maths, name.rsplit(".", 1)[1], mod)
     return module.WholeBodyQP
 
 
