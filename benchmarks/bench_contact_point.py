@@ -21,6 +21,7 @@ import time
 from collections import Counter
 
 import numpy as np
+from bench_polytope_stage import print_stage_times
 from pydrake.solvers import MathematicalProgram, Solve
 from recorded import load
 
@@ -89,16 +90,7 @@ def main():
                     normal[mode][c].append(float(np.max(poly.vertices @ surfaces[c].n)))
                     if mode == "touching":
                         kinds[c][step.contact_points[c].kind] += 1
-    n = len(times["nominal"])
-    print(f"polytope stage on {n} recorded states (all contacting limbs)")
-    for mode, v in times.items():
-        ms = np.asarray(v) * 1e3
-        print(
-            f"{mode:<9} median {np.median(ms):6.3f} ms  p99 {np.percentile(ms, 99):6.3f} ms  "
-            f"max {ms.max():6.2f} ms"
-        )
-    ratio = np.median(times["touching"]) / np.median(times["nominal"])
-    print(f"ratio of medians touching / nominal: {ratio:.2f}")
+    print_stage_times(times, "touching", "nominal")
     print("touching points chosen along the fall, and the polytopes' largest normal force:")
     for c in LIMB_NAMES:
         if not normal["nominal"][c]:

@@ -64,16 +64,24 @@ def main():
             for c, p in ref.items():
                 assert np.array_equal(p.vertices, step.polytopes[c].vertices), c
                 assert np.array_equal(p.h_c, step.polytopes[c].h_c), c
-    n = len(times["stacked"])
-    print(f"polytope stage on {n} recorded states (all contacting limbs), same bits both ways")
+    print_stage_times(times, "stacked", "per limb", "same bits both ways")
+
+
+def print_stage_times(times: dict, new: str, old: str, note: str = "") -> None:
+    """The polytope stage's median / p99 / max [ms] per variant and the ratio new / old."""
+    n = len(times[new])
+    print(
+        f"polytope stage on {n} recorded states (all contacting limbs)"
+        + (f", {note}" if note else "")
+    )
     for name, v in times.items():
         ms = np.asarray(v) * 1e3
         print(
             f"{name:<10} median {np.median(ms):6.3f} ms  p99 {np.percentile(ms, 99):6.3f} ms  "
             f"max {ms.max():6.2f} ms"
         )
-    ratio = np.median(times["stacked"]) / np.median(times["per limb"])
-    print(f"ratio of medians stacked / per limb: {ratio:.2f}")
+    ratio = np.median(times[new]) / np.median(times[old])
+    print(f"ratio of medians {new} / {old}: {ratio:.2f}")
 
 
 if __name__ == "__main__":

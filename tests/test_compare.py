@@ -228,15 +228,23 @@ def test_every_scenario_file_loads_and_documents_itself():
     assert load_scenario(files["side_wall"]).wall.yaw_deg == 90.0
 
 
+def compare_short_pd(tmp_path, *extra):
+    """``fallctl compare`` of pd on a 0.05 s scenario with ``extra`` arguments.
+
+    Returns the scenario file, the output folder and run_cli's (rc, stdout, stderr).
+    """
+    short = tmp_path / "short.yaml"
+    short.write_text("name: short\nduration_s: 0.05\n")
+    out = tmp_path / "out"
+    argv = ["compare", "--scenarios", str(short), "--controllers", "pd", "--jobs", "2"]
+    return short, out, run_cli(argv + ["--no-replay", "--out", str(out), *extra])
+
+
 def test_variants_are_columns_and_their_overrides_reach_the_runs(tmp_path, ray_cluster):
     """Two variants of one short scenario: each a column <controller>@<variant> with its
     variant in its own column, and each run simulated with its overrides."""
-    good = tmp_path / "short.yaml"
-    good.write_text("name: short\nduration_s: 0.05\n")
-    out = tmp_path / "out"
-    rc, stdout, _ = run_cli(
-        ["compare", "--scenarios", str(good), "--controllers", "pd", "--jobs", "2"]
-        + ["--no-replay", "--out", str(out), "--variants", "base={}", "short={duration_s: 0.03}"]
+    good, out, (rc, stdout, _) = compare_short_pd(
+        tmp_path, "--variants", "base={}", "short={duration_s: 0.03}"
     )
     assert rc == 0, stdout
     rows = {r["controller"]: r for r in read_metrics_csv(out / "metrics.csv")}
@@ -255,13 +263,7 @@ def test_variants_are_columns_and_their_overrides_reach_the_runs(tmp_path, ray_c
 def test_robots_side_by_side_run_each_scenario_once_per_robot(tmp_path, ray_cluster):
     """Two robots in one comparison: every scenario once per robot, named
     <scenario>@<robot>, each run on its own robot (its own joints' torque columns)."""
-    short = tmp_path / "short.yaml"
-    short.write_text("name: short\nduration_s: 0.05\n")
-    out = tmp_path / "out"
-    rc, stdout, _ = run_cli(
-        ["compare", "--scenarios", str(short), "--controllers", "pd", "--jobs", "2"]
-        + ["--no-replay", "--out", str(out), "--robot", "hrp4_class", "g1"]
-    )
+    short, out, (rc, stdout, _) = compare_short_pd(tmp_path, "--robot", "hrp4_class", "g1")
     assert rc == 0, stdout
     rows = {r["scenario"]: r for r in read_metrics_csv(out / "metrics.csv")}
     assert set(rows) == {"short@hrp4_class", "short@g1"}

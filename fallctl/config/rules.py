@@ -108,7 +108,7 @@ def check_signs(scenario) -> None:
     for key in NON_NEGATIVE_KEYS:
         value = value_at(scenario, key)
         if value is not None and not value >= 0:
-            _fail(scenario, f"{key} = {value_at(scenario, key)} must be >= 0")
+            _fail(scenario, f"{key} = {value} must be >= 0")
 
 
 def check_push_vectors(scenario) -> None:

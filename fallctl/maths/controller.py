@@ -60,8 +60,10 @@ class ControllerConfig:
     strikes. A posture task in IMPACT (weight 30) holds it (no strike, at rest 1.68 s
     after impact) but the wrists' and elbows' commands reach 2.1x their limits in the
     first 5 ms, as their velocities jump by 5-7 rad/s; bounding them over an 8 rad/s band
-    keeps 1.37x and the strikes come back. The HRP-4-class fall barely moves either way
-    (at rest 0.920-0.960 s against 0.946 s, torque ratio 0.79-1.04).
+    keeps 1.37x and the strikes come back. On 40 randomised G1 falls
+    (campaigns/g1_wall_mc.yaml) a weight of 30 left 33 with a trunk or head strike against
+    38 without it. The HRP-4-class fall barely moves either way (at rest 0.920-0.960 s
+    against 0.946 s, torque ratio 0.79-1.04).
     ``w_posture_track`` / ``w_posture_rest``: posture weight in TRACK ("relatively low",
     here against the CoM task's 10) and in REST ("increased"). At 1 the robot on a
     vertical wall rolled sideways at 1-3 cm/s under the re-anchored plans and never
@@ -231,19 +233,12 @@ def phase_tasks(
     if phase == IMPACT:
         # "All tasks are removed but the minimisation of the stiffness and damping"
         # (section VI): the acceleration regulariser too, the contacts stay.
-        if config.w_posture_impact > 0.0:
-            return PhaseTasks(
-                Tasks(
-                    q_ref=q_impact,
-                    w_posture=config.w_posture_impact,
-                    w_gain=config.w_gain,
-                    w_qddot=0.0,
-                    servo_velocity_jump=config.impact_velocity_jump,
-                ),
-                adaptive=True,
-            )
+        # fallctl's option: keep the posture task on q_impact (ControllerConfig).
+        posture = config.w_posture_impact > 0.0
         return PhaseTasks(
             Tasks(
+                q_ref=q_impact if posture else None,
+                w_posture=config.w_posture_impact if posture else None,
                 w_gain=config.w_gain,
                 w_qddot=0.0,
                 servo_velocity_jump=config.impact_velocity_jump,

@@ -42,7 +42,7 @@ class WbqpProgram:
         self.ub = np.zeros(nx)
         self.box = prog.AddBoundingBoxConstraint(self.lb, self.ub, x)
         self.cost = prog.AddQuadraticCost(np.eye(nx), np.zeros(nx), x, is_convex=True)
-        self.reader = None  # a dense_qp.ProgramReader, made by the first DAQP solve
+        self.daqp = None  # a dense_qp.DaqpWithFallback, made by the first DAQP solve
 
     def update_rows(self, joint_v_index, tick, qddot_lo_hi, tau_bound, gain_ub, lambda_max):
         """Write one tick's rows and box in place (no new constraint is ever added).

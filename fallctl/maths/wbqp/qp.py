@@ -60,7 +60,7 @@ import numpy as np
 from pydrake.solvers import ClarabelSolver, MathematicalProgram, OsqpSolver, SolverOptions
 
 from fallctl.errors import NonFiniteInputError, WbqpInputError
-from fallctl.maths.dense_qp import ProgramReader, daqp_solve
+from fallctl.maths.dense_qp import DaqpWithFallback
 from fallctl.maths.polytope.friction import friction_pyramid_edges
 from fallctl.maths.wbqp.config import WbqpConfig
 from fallctl.maths.wbqp.program import WbqpProgram, failure_reason
@@ -157,8 +157,7 @@ class WholeBodyQP:
             if cfg.solver == "osqp":
                 self._options.SetOption(self._solver.solver_id(), key, value)
         self.n_solves = 0
-        self._fallback = ClarabelSolver()
-        self.n_solver_fallbacks = 0  # DAQP solves redone by Clarabel
+        self._fallback = ClarabelSolver()  # DAQP's, for the solves it cannot finish
         self.n_accel_row_solves = 0  # ticks whose bounds needed the acceleration rows
 
     def _program(self, adaptive: bool, n_points: int, accel_rows: bool) -> WbqpProgram:
@@ -383,25 +382,28 @@ class WholeBodyQP:
         return ok, xs, status, reason, elapsed
 
     def _run_solver(self, prog: WbqpProgram, x_start):
-        """(success, x, status) of the configured solver on ``prog`` from ``x_start``."""
+        """(success, x, status) of the configured solver on ``prog`` from ``x_start``.
+
+        DAQP (``dense_qp.DaqpWithFallback``, one per program: its bindings read once) with
+        Clarabel for the solves it cannot finish: a nearly singular program (IMPACT drops
+        every task but the gains': Hessian eigenvalues 2e-7 to 7e6 at the wall impact) can
+        take DAQP 10-18k iterations; the interior point solves it, at 5-10 ms, for that
+        tick only (``n_solver_fallbacks``).
+        """
         if self.config.solver == "daqp":
-            if prog.reader is None:
-                prog.reader = ProgramReader(prog.prog)  # once per program: its bindings
-            r = daqp_solve(prog.reader, x_start)
-            if r.success or "Infeasible" in r.status:
-                return r.success, r.x, r.status
-            # A nearly singular program (IMPACT drops every task but the gains': Hessian
-            # eigenvalues 2e-7 to 7e6 at the wall impact) can take DAQP 10-18k iterations;
-            # the interior point solves it, at 5-10 ms, for that tick only.
-            self.n_solver_fallbacks += 1
-            result = self._fallback.Solve(prog.prog, x_start, SolverOptions())
-            ok = result.is_success()
-            status = f"DAQP {r.status}, then Clarabel {result.get_solution_result()}"
-            return ok, result.get_x_val() if ok else x_start, status
+            if prog.daqp is None:
+                prog.daqp = DaqpWithFallback(prog.prog, self._fallback)
+            r = prog.daqp.solve(x_start)
+            return r.success, r.x if r.success else x_start, r.status
         result = self._solver.Solve(prog.prog, x_start, self._options)
         ok = result.is_success()
         # x is the program's only decision vector: get_x_val() is it, without a lookup.
         return ok, result.get_x_val() if ok else x_start, str(result.get_solution_result())
+
+    @property
+    def n_solver_fallbacks(self) -> int:
+        """DAQP solves redone by Clarabel, over every program."""
+        return sum(p.daqp.n_fallbacks for p in self._programs.values() if p.daqp is not None)
 
 
 __all__ = [
