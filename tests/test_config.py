@@ -122,6 +122,7 @@ NON_NEGATIVE = [
     "push.start_s",
     "contact.dissipation_s_per_m",
     "wbqp.servo_velocity_jump",
+    "wbqp.landing_jump_per_speed",
     "controller.w_posture_impact",
     "controller.impact_velocity_jump",
 ]

@@ -54,6 +54,7 @@ NON_NEGATIVE_KEYS = (
     "push.start_s",
     "contact.dissipation_s_per_m",
     "wbqp.servo_velocity_jump",
+    "wbqp.landing_jump_per_speed",
     "controller.w_posture_impact",
     "controller.impact_velocity_jump",
 )

@@ -34,6 +34,7 @@ from fallctl.maths.controller import (
     servo_choice,
 )
 from fallctl.maths.planner import nearest_surfaces
+from fallctl.maths.wbqp.impact_band import closing_speed, landing_band
 from fallctl.maths.wbqp.qp import ContactPoint, WholeBodyQP
 from fallctl.model.spec import HANDS, LIMB_NAMES
 from fallctl.systems.servo import ServoCommand
@@ -94,6 +95,10 @@ class WholeBodyController(LeafSystem):
         n = self._n = len(robot.joint_names)
         groups = [j.group for j in robot.spec.joints]
         self.compliant = np.array([g in LIMB_NAMES for g in groups])
+        names = list(robot.joint_names)
+        self._limb_joints = {
+            c: np.array([names.index(j) for j in robot.spec.limb(c).joints]) for c in LIMB_NAMES
+        }
         nv = int(max(robot.v_index)) + 1
         self.qp = WholeBodyQP(
             nv,
@@ -162,11 +167,14 @@ class WholeBodyController(LeafSystem):
         s = self.state(context)
         output.SetFromVector(np.zeros(self._n) if s.tau is None else s.tau)
 
-    def contact_points(self, snap, context) -> list[ContactPoint]:
-        """The sticking contacts of this tick: touching foot corners and touching hands."""
+    def contact_points(self, snap, context, surfaces=None) -> list[ContactPoint]:
+        """The sticking contacts of this tick: touching foot corners and touching hands.
+
+        ``surfaces``: each limb's nearest surface (``nearest_surfaces``) if the tick has it.
+        """
         corners = self._corners.Eval(context)
         touch = self._touch.Eval(context)
-        surfaces = nearest_surfaces(snap, self._surfaces)
+        surfaces = surfaces or nearest_surfaces(snap, self._surfaces)
         points = []
         v = snap.v
         for i, c in enumerate(LIMB_NAMES):
@@ -255,15 +263,40 @@ class WholeBodyController(LeafSystem):
             self._record_failure(old, new, t, phase, result.status, choice.kind)
         state.get_mutable_abstract_state(0).set_value(new)
 
+    def landing_floor(self, snap, surfaces) -> np.ndarray | None:
+        """The servo band's per-joint floor [rad/s] at the limbs landing within the interval.
+
+        ``impact_band.landing_band`` with Delta_0 = 0 at each limb's closing speed
+        (``impact_band.closing_speed`` over the control period); None when
+        ``wbqp.landing_jump_per_speed`` is 0 or no limb lands.
+        """
+        per_speed = self.config.wbqp.landing_jump_per_speed
+        if per_speed <= 0.0:
+            return None
+        h = self.config.wbqp.control_dt
+        speeds = {
+            c: closing_speed(snap.p_corners[c], snap.J_corners[c], snap.v, surfaces[c], h)
+            for c in LIMB_NAMES
+        }
+        if not any(speeds.values()):
+            return None
+        return landing_band(speeds, self._limb_joints, self._n, 0.0, per_speed)
+
     def _solve(self, context, snap, q, v, plan, q_impact):
         """The whole-body QP of eq. 1 at this tick's state, contacts and tasks."""
+        surfaces = nearest_surfaces(snap, self._surfaces)
+        tasks = plan.tasks
+        if plan.adaptive:
+            floor = self.landing_floor(snap, surfaces)
+            if floor is not None:
+                tasks = replace(tasks, servo_band_floor=floor)
         return self.qp.solve(
             snap.H,
             snap.c,
             q,
             v,
-            self.contact_points(snap, context),
-            plan.tasks,
+            self.contact_points(snap, context, surfaces),
+            tasks,
             adaptive=plan.adaptive,
             q_gain_ref=q_impact,
             com=(

@@ -35,7 +35,11 @@ class WbqpConfig:
     impact may use: over the paper's impact (launch to impact + 10 ms) sum |B qdot| /
     sum |K e| is 8.1 with no band, 1.31 at 2.5, 1.10 at 3, 0.93 at 3.5, 0.82 at 4 and
     0.71 at 5 rad/s, stiffness overtaking damping against the paper's Fig. 4-5 from
-    3.5 rad/s on; ``qddot_max``
+    3.5 rad/s on. ``landing_jump_per_speed`` [rad/s per m/s] widens the band only on the
+    joints of a limb that lands within the interval, to kappa times its fastest closing
+    corner's speed (``impact_band``: the wrists' jumps at a hand landing, 3.2-5.0 rad/s,
+    were 1.7-2.3 rad/s per m/s of the palm's approach); 0 (the default) keeps one band
+    for every joint. ``qddot_max``
     [rad/s^2] bounds joint accelerations, ``force_max`` [N] each generator weight.
     ``solver``: "daqp" (default: a dense active-set method, exact, see
     `fallctl.maths.dense_qp`), "clarabel" (interior point through Drake, exact, 10-60x
@@ -78,6 +82,7 @@ class WbqpConfig:
     servo_dt: float = 0.001
     control_dt: float = 0.005
     servo_velocity_jump: float = 3.0
+    landing_jump_per_speed: float = 0.0
     qddot_max: float = 500.0
     force_max: float = 5000.0
     solver: str = "daqp"

@@ -301,10 +301,16 @@ class WholeBodyQP:
             x=xs.copy(),
         )
 
-    def _band(self, tasks: Tasks) -> float:
-        """The servo bound's velocity band [rad/s]: the tick's, else the config's."""
+    def _band(self, tasks: Tasks):
+        """The servo bound's velocity band [rad/s]: the tick's, else the config's.
+
+        A scalar, or over the compliant joints when ``tasks.servo_band_floor`` raises it.
+        """
         band = tasks.servo_velocity_jump
-        return self.config.servo_velocity_jump if band is None else band
+        band = self.config.servo_velocity_jump if band is None else band
+        if tasks.servo_band_floor is None:
+            return band
+        return np.maximum(band, np.asarray(tasks.servo_band_floor)[self.compliant_joints])
 
     def _assemble(self, layout, H, c, q_joints, v_joints, points, tasks, q_gain_ref, com):
         """Steps 1-5 of ``steps``: scaling, torque map, dynamics elimination, cost."""

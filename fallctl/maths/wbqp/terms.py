@@ -33,7 +33,9 @@ class Tasks:
     angular momentum's target (zero: damp L), or None for no such task (fallctl's
     extension, :func:`fallctl.maths.wbqp.steps.angular_momentum_task`); weights and
     posture gains [1/s^2], [1/s] override the config's; ``servo_velocity_jump`` [rad/s]
-    overrides the band of the servo bound (the impact phase's larger one).
+    overrides the band of the servo bound (the impact phase's larger one);
+    ``servo_band_floor`` (n,) [rad/s] over the joints raises it joint by joint (a landing
+    limb's band, :mod:`fallctl.maths.wbqp.impact_band`), None for none.
     """
 
     com: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
@@ -46,6 +48,7 @@ class Tasks:
     w_qddot: float | None = None
     L_ref: np.ndarray | None = None
     servo_velocity_jump: float | None = None
+    servo_band_floor: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
