@@ -34,7 +34,7 @@ from fallctl.maths.controller import (
     servo_choice,
 )
 from fallctl.maths.planner import nearest_surfaces
-from fallctl.maths.wbqp.impact_band import closing_speed, landing_band
+from fallctl.maths.wbqp.impact_band import landing_floor
 from fallctl.maths.wbqp.qp import ContactPoint, WholeBodyQP
 from fallctl.model.spec import HANDS, LIMB_NAMES
 from fallctl.systems.servo import ServoCommand
@@ -264,23 +264,10 @@ class WholeBodyController(LeafSystem):
         state.get_mutable_abstract_state(0).set_value(new)
 
     def landing_floor(self, snap, surfaces) -> np.ndarray | None:
-        """The servo band's per-joint floor [rad/s] at the limbs landing within the interval.
-
-        ``impact_band.landing_band`` with Delta_0 = 0 at each limb's closing speed
-        (``impact_band.closing_speed`` over the control period); None when
-        ``wbqp.landing_jump_per_speed`` is 0 or no limb lands.
-        """
-        per_speed = self.config.wbqp.landing_jump_per_speed
-        if per_speed <= 0.0:
-            return None
-        h = self.config.wbqp.control_dt
-        speeds = {
-            c: closing_speed(snap.p_corners[c], snap.J_corners[c], snap.v, surfaces[c], h)
-            for c in LIMB_NAMES
-        }
-        if not any(speeds.values()):
-            return None
-        return landing_band(speeds, self._limb_joints, self._n, 0.0, per_speed)
+        """The servo band's per-joint floor [rad/s] (``impact_band.landing_floor``)."""
+        wbqp = self.config.wbqp
+        per_speed, h = wbqp.landing_jump_per_speed, wbqp.control_dt
+        return landing_floor(snap, surfaces, self._limb_joints, self._n, per_speed, h)
 
     def _solve(self, context, snap, q, v, plan, q_impact):
         """The whole-body QP of eq. 1 at this tick's state, contacts and tasks."""

@@ -82,4 +82,25 @@ def landing_band(speeds, limb_joints, n_joints: int, base: float, per_speed: flo
     return band
 
 
-__all__ = ["closing_speed", "landing_band"]
+def landing_floor(snap, surfaces, limb_joints, n_joints: int, per_speed: float, h: float):
+    """The band's per-joint floor [rad/s] at the limbs landing within the interval, or None.
+
+    :func:`landing_band` with Delta_0 = 0 at each limb's :func:`closing_speed` over ``h``
+    [s] (the control period: the gains are held that long). ``snap``: the tick's
+    ``DynamicsSnapshot`` (``p_corners``, ``J_corners``, ``v``); ``surfaces``: {limb: the
+    surface it faces}; ``limb_joints``: {limb: table indices of its joints} among
+    ``n_joints``; ``per_speed``: kappa [rad/s per m/s]. None when kappa is 0 or no limb
+    lands: the scalar band alone.
+    """
+    if per_speed <= 0.0:
+        return None
+    speeds = {
+        c: closing_speed(snap.p_corners[c], snap.J_corners[c], snap.v, surfaces[c], h)
+        for c in limb_joints
+    }
+    if not any(speeds.values()):
+        return None
+    return landing_band(speeds, limb_joints, n_joints, 0.0, per_speed)
+
+
+__all__ = ["closing_speed", "landing_band", "landing_floor"]
