@@ -57,13 +57,13 @@ def closing_speed(points, J_points, v, surface, lookahead: float) -> float:
         The surface the limb faces (``signed_distance`` > 0 on the robot's side, ``n``
         toward the robot).
     lookahead : float
-        h [s]: a corner counts when v_n < 0 and d + v_n h <= 0 (module doc).
+        h [s]: a corner counts when v_n < 0 and 0 < d <= -v_n h (module doc).
     """
     p = np.asarray(points, float).reshape(-1, 3)
     J = np.asarray(J_points, float).reshape(len(p), 3, -1)
     v_n = np.einsum("i,kij,j->k", surface.n, J, np.asarray(v, float))
     d = surface.signed_distance(p)
-    landing = (v_n < 0.0) & (d + v_n * lookahead <= 0.0)
+    landing = (v_n < 0.0) & (d > 0.0) & (d + v_n * lookahead <= 0.0)
     return float(-v_n[landing].min()) if landing.any() else 0.0
 
 
