@@ -7,27 +7,31 @@ for a limb that lands within the interval and too wide for the others: a wider b
 lowers every joint's damping ceiling B <= tau_max / (|qdot| + Delta_v).
 
 **What overshoots (measured).** 200 randomised wall falls (``campaigns/wall_mc.yaml``,
-seed 1, adaptive-mpc): in the first 100, 10 peaks above tau_max, all on a wrist
-(tau_max 12 N m), all the damping term alone (K ~ 0, B at its ceiling 12 / 3 = 4 N m s/rad),
-9 in the interval where that hand touches the wall (3-4 ms after the tick), the wrist's
-velocity changing by 3.2-5.0 rad/s within 1-2 ms of the touch, 1.7-2.3 rad/s per m/s of
-the palm's approach speed (1.5-2.6 m/s); the tenth 2 ms after a tick with the hand
-already in and still closing.
+seed 1, adaptive-mpc; ``benchmarks/torque_peaks.py``): 21 peaks above tau_max, 20 on a
+wrist (tau_max 12 N m), one on an ankle roll at a foot's touch. 19 grew within the
+servo interval in which that limb touched (1-4 ms after the tick), 17 of them the
+damping term alone at its ceiling (K ~ 0, B = tau_max / 3: 4 N m s/rad on a wrist), the
+joint's velocity moving by 3.1-5.6 rad/s within 1-2 ms of the touch and little after; in
+the 18 hand landings, per m/s of the palm's fastest closing corner at the tick
+(1.05-3.12 m/s), that jump was 1.2-3.2 rad/s (median 1.8, 16 of 18 under 2.45). The two
+others: a hand in and closing at 3.7 m/s (1.08 tau_max) and a feed-forward torque on a
+wrist at the tick (1.04).
 
-**Why not the rigid impact.** A frictionless inelastic impact on the closing corners,
-Delta v = H^-1 J_N^T P (the LCP of Gauss' principle), predicted that wrist's jump with
-the wrong sign in 5 of those 6 cases checked and 2-3 times too large (7-11 rad/s against
-3-4 observed); restricted to the limb's block H_c (the paper's decoupled limb) 5-40 rad/s;
-a massless hand that stops rotating (the wrist joints take its angular rate) the right
-sign on the wrist pitch, the wrong one on its yaw. The compliant palm and the joints'
-rotor inertia make the landing a few-ms event that no single impulse model matched, so
-the band is set per landing limb from its approach speed, the one measured quantity the
-jump scaled with.
+**Why not the rigid impact.** A frictionless inelastic impact on the corners closing
+within the interval, Delta v = H^-1 J_N^T P (the LCP of Gauss' principle, P >= 0),
+predicted the wrist's jump with the wrong sign in 11 of those 18 hand landings and
+0.6-3.0 times its size in the other 7; restricted to the limb's block H_c (the paper's decoupled
+limb) 5-40 rad/s; a massless hand that stops rotating (the wrist joints take its
+angular rate) the right sign on the wrist pitch, the wrong one on its yaw. The compliant
+palm (cm-deep at 1.5e4-6e4 N/m) and the rotor inertia make the landing a few-ms event
+that no impulse model matched, so the band is set per landing limb from its approach
+speed, the quantity the jump scaled with.
 
 **The band.** Limb c lands within the coming interval when one of its patch corners i
-(gap d_i = n^T (p_i - p0) to the surface the limb faces, normal rate v_n,i = n^T J_i v,
-n toward the robot) has v_n,i < 0 and d_i + v_n,i h <= 0: it touches within h, or it is
-in and still closing (the palm compressing). Its joints' band is then
+not yet touching (gap d_i = n^T (p_i - p0) > 0 to the surface the limb faces, normal
+rate v_n,i = n^T J_i v, n toward the robot) reaches it within h: v_n,i < 0 and
+d_i + v_n,i h <= 0. A corner already in does not count: the jump is over within 1-2 ms
+of the touch, before the next tick. Its joints' band is then
 
 .. math::
 
