@@ -33,13 +33,13 @@ def _corners(gaps_m, normal_rates_mps):
     ("gaps_mm", "rates", "expected"),
     [
         ([3.0, 6.0, -1.0, -1.0], [-1.0, -1.0, -0.5, 0.2], 1.0),  # lands in 3 ms < 5 ms
-        ([3.0, 6.0, -1.0, -1.0], [-0.5, -1.0, -0.4, 0.2], 0.0),  # in and closing: landed
+        ([3.0, 6.0, -1.0, -1.0], [-0.5, -1.0, -0.4, 0.2], 0.4),  # only the closing one in
         ([6.0, 8.0, 2.0, -1.0], [-1.0, -1.0, 0.1, 0.3], 0.0),  # none within 5 ms
         ([-2.0, -2.0, -2.0, -2.0], [0.0, 0.1, 0.2, 0.0], 0.0),  # in, not closing
     ],
 )
 def test_closing_speed_counts_the_corners_that_land_within_the_interval(gaps_mm, rates, expected):
-    """A corner counts when v_n < 0 and 0 < d <= -v_n h: hand-solved cases around h."""
+    """A corner counts when v_n < 0 and d + v_n h <= 0: hand-solved cases around h."""
     points, J, v = _corners(np.asarray(gaps_mm) * 1e-3, rates)
     assert closing_speed(points, J, v, WALL, H_STEP) == pytest.approx(expected, abs=1e-15)
 

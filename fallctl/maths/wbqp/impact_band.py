@@ -27,11 +27,13 @@ palm (cm-deep at 1.5e4-6e4 N/m) and the rotor inertia make the landing a few-ms 
 that no impulse model matched, so the band is set per landing limb from its approach
 speed, the quantity the jump scaled with.
 
-**The band.** Limb c lands within the coming interval when one of its patch corners i
-not yet touching (gap d_i = n^T (p_i - p0) > 0 to the surface the limb faces, normal
-rate v_n,i = n^T J_i v, n toward the robot) reaches it within h: v_n,i < 0 and
-d_i + v_n,i h <= 0. A corner already in does not count: the jump is over within 1-2 ms
-of the touch, before the next tick. Its joints' band is then
+**The band.** Limb c lands within the coming interval when one of its patch corners i (gap
+d_i = n^T (p_i - p0) to the surface the limb faces, normal rate v_n,i = n^T J_i v, n
+toward the robot) has v_n,i < 0 and d_i + v_n,i h <= 0: it touches within h, or it is in
+and still closing (the palm compressing). Counting only the corners not yet in (d_i > 0)
+left a hand whose corner was 0.1 mm in at the tick, its jump still to come, at 1.095
+tau_max and added two peaks elsewhere (96 of the 200 falls, kappa = 2.5). Its joints'
+band is then
 
 .. math::
 
@@ -61,13 +63,13 @@ def closing_speed(points, J_points, v, surface, lookahead: float) -> float:
         The surface the limb faces (``signed_distance`` > 0 on the robot's side, ``n``
         toward the robot).
     lookahead : float
-        h [s]: a corner counts when v_n < 0 and 0 < d <= -v_n h (module doc).
+        h [s]: a corner counts when v_n < 0 and d + v_n h <= 0 (module doc).
     """
     p = np.asarray(points, float).reshape(-1, 3)
     J = np.asarray(J_points, float).reshape(len(p), 3, -1)
     v_n = np.einsum("i,kij,j->k", surface.n, J, np.asarray(v, float))
     d = surface.signed_distance(p)
-    landing = (v_n < 0.0) & (d > 0.0) & (d + v_n * lookahead <= 0.0)
+    landing = (v_n < 0.0) & (d + v_n * lookahead <= 0.0)
     return float(-v_n[landing].min()) if landing.any() else 0.0
 
 
