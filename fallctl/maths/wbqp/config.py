@@ -37,9 +37,14 @@ class WbqpConfig:
     0.71 at 5 rad/s, stiffness overtaking damping against the paper's Fig. 4-5 from
     3.5 rad/s on. ``landing_jump_per_speed`` [rad/s per m/s] widens the band only on the
     joints of a limb that lands within the interval, to kappa times its fastest closing
-    corner's speed (``impact_band``: the wrists' jumps at a hand landing, 3.2-5.0 rad/s,
-    were 1.7-2.3 rad/s per m/s of the palm's approach); 0 (the default) keeps one band
-    for every joint. ``qddot_max``
+    corner's speed (``impact_band``: a wrist's jump at a hand landing was 1.2-3.2 rad/s
+    per m/s of the palm's approach, median 1.8). On the 200 falls of
+    ``campaigns/landing_band.yaml`` (adaptive-mpc) kappa = 2.5 took the falls within the
+    torque limits from 179 to 196 and within 1.1 tau_max from 187 to 200 (largest peak
+    1.58 -> 1.10), but those at rest with no trunk or head strike from 166 to 165 and the
+    strikes from 26 to 27 (paired: 5 rests lost, 4 gained); kappa = 3: 197, 199, 163, 27.
+    Less damping at a landing hand trades a few rests for the limits, so 0 (the default)
+    keeps one band for every joint. ``qddot_max``
     [rad/s^2] bounds joint accelerations, ``force_max`` [N] each generator weight.
     ``solver``: "daqp" (default: a dense active-set method, exact, see
     `fallctl.maths.dense_qp`), "clarabel" (interior point through Drake, exact, 10-60x
