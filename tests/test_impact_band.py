@@ -152,3 +152,31 @@ def test_the_controller_floors_the_landing_hand_at_the_wall_impact(wall_impact):
     np.testing.assert_allclose(band[rh], 2.5 * -v_n.min(), rtol=1e-12)
     # The feet stand (not closing faster than 1 m/s): their joints keep Delta_0 = 3 rad/s.
     assert band[others].max() < WbqpConfig().servo_velocity_jump
+
+
+def test_closing_speed_is_the_plant_kinematics_rate(wall_impact):
+    """At the paper's impact launch, each hand's corner normal rates n^T J_i v (the
+    snapshot's Jacobians, used by closing_speed) match a central difference of the plant's
+    own corner positions along the motion, q -/+ N(q) v dt (quaternion rates included);
+    with a look-ahead long enough for every closing corner, closing_speed is their
+    fastest."""
+    from fallctl.plant.dynamics import PlantDynamics
+    from fallctl.plant.robot_model import load_robot_plant
+
+    robot, snap, surfaces = wall_impact
+    plant = load_robot_plant()
+    dynamics = PlantDynamics(plant, robot)
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, snap.q)
+    qdot = plant.MapVelocityToQDot(context, snap.v)
+    dt = 1e-6
+    ahead, behind = (dynamics.snapshot(snap.q + s * dt * qdot, snap.v) for s in (1.0, -1.0))
+    for hand in ("lh", "rh"):
+        wall = surfaces["wall"]
+        rate_fd = (ahead.p_corners[hand] - behind.p_corners[hand]) @ wall.n / (2 * dt)
+        J = snap.J_corners[hand].reshape(4, 3, -1)
+        rate = np.einsum("i,kij,j->k", wall.n, J, snap.v)
+        np.testing.assert_allclose(rate, rate_fd, atol=1e-6)
+        far = float(wall.signed_distance(snap.p_corners[hand]).max()) / max(-rate.min(), 1e-9)
+        speed = closing_speed(snap.p_corners[hand], snap.J_corners[hand], snap.v, wall, far)
+        assert speed == pytest.approx(max(-rate.min(), 0.0), abs=1e-12)
