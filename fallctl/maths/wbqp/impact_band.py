@@ -32,8 +32,8 @@ d_i = n^T (p_i - p0) to the surface the limb faces, normal rate v_n,i = n^T J_i 
 toward the robot) has v_n,i < 0 and d_i + v_n,i h <= 0: it touches within h, or it is in
 and still closing (the palm compressing). Counting only the corners not yet in (d_i > 0)
 left a hand whose corner was 0.1 mm in at the tick, its jump still to come, at 1.095
-tau_max and added two peaks elsewhere (96 of the 200 falls, kappa = 2.5). Its joints'
-band is then
+tau_max; over the 200 falls (kappa = 2.5) 193 within the limits instead of 196, at rest
+with no strike 164 instead of 165. Its joints' band is then
 
 .. math::
 
