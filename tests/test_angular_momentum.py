@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 from pydrake.math import RotationMatrix
-from pydrake.multibody.tree import BodyIndex
+from pydrake.multibody.tree import BodyIndex, JacobianWrtVariable
 from pydrake.systems.analysis import Simulator
 
 from fallctl.app.centroidal import (
@@ -18,7 +18,7 @@ from fallctl.app.cli import main
 from fallctl.config import load_scenario
 from fallctl.diagrams.wall_fall import MakeFallDiagram
 from fallctl.plant.dynamics import PlantDynamics
-from fallctl.plant.robot_model import load_robot_plant
+from fallctl.plant.robot_model import load_robot_plant, make_robot_index
 
 
 def _skew(a):
@@ -196,3 +196,33 @@ def test_simulate_writes_angular_momentum(tmp_path):
     assert summary["peak_angular_momentum_Nms"] == pytest.approx(norms.max())
     assert summary["final_angular_momentum_Nms"] == pytest.approx(np.linalg.norm(L[-1]))
     assert (tmp_path / "angular_momentum.png").stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("robot", ["hrp4_class", "g1"])
+def test_com_rows_from_the_base_rows_match_drakes_com_queries(robot):
+    """J_com = H_v / M and Jdot_com v = (C v)_v / M (the snapshot's identity) against Drake's
+    own CoM Jacobian and bias acceleration, at random states of a pitched, spinning robot."""
+    plant = load_robot_plant(robot=robot)
+    dynamics = PlantDynamics(plant, make_robot_index(plant, robot))
+    context = plant.CreateDefaultContext()
+    rng = np.random.default_rng(7)
+    W = plant.world_frame()
+    for _ in range(5):
+        q = plant.GetPositions(context).copy()
+        q[:4] = rng.normal(size=4)
+        q[:4] /= np.linalg.norm(q[:4])
+        q[7:] += rng.uniform(-0.5, 0.5, size=len(q) - 7)
+        v = rng.normal(scale=2.0, size=plant.num_velocities())
+        snap = dynamics.snapshot(q, v)
+        plant.SetPositions(context, q)
+        plant.SetVelocities(context, v)
+        J_com = plant.CalcJacobianCenterOfMassTranslationalVelocity(
+            context, JacobianWrtVariable.kV, W, W
+        )
+        Jd_com = plant.CalcBiasCenterOfMassTranslationalAcceleration(
+            context, JacobianWrtVariable.kV, W, W
+        )
+        assert np.allclose(snap.J_com, J_com, rtol=0, atol=1e-12 * np.abs(J_com).max())
+        scale = max(np.abs(Jd_com).max(), 1.0)
+        assert np.allclose(snap.Jdot_v_com, np.ravel(Jd_com), rtol=0, atol=1e-10 * scale)
+        assert np.allclose(snap.com_velocity, J_com @ v, atol=1e-12 * max(np.abs(v).max(), 1))

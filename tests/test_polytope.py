@@ -318,6 +318,43 @@ def test_intersection_h_and_v_representations_agree(n):
     assert fast == built  # generic maps never need the cdd fallback
 
 
+@pytest.mark.parametrize("n", [6, 7])
+def test_deferred_vertices_keep_every_facet_and_only_redundant_extra_rows(n):
+    """enumerate_vertices=False: the screened rows hold every facet of the eager polytope
+    (same unit normal, same offset), each extra row holds on every vertex (redundant),
+    the vertices read later are the eager ones, bit for bit; with the origin outside the
+    zonotope the vertices are enumerated at once (the emptiness check needs them)."""
+    rng = np.random.default_rng(40 + n)
+    deferred = extra = 0
+    for k in range(25):
+        C, d, lo, hi = random_map(rng, n)
+        E = wall_frame() if k % 3 == 0 else random_rotation(rng)
+        try:
+            eager = limb_polytope("rh", C, d, lo, hi, MU, E)
+        except EmptyPolytopeError:
+            continue
+        lazy = limb_polytope("rh", C, d, lo, hi, MU, E, enumerate_vertices=False)
+        scale = np.abs(eager.h_act).max()
+        assert lazy.rows_screened == (eager.origin_margin_N > 1e-9 * scale)
+        if not lazy.rows_screened:
+            np.testing.assert_array_equal(lazy.G_c, eager.G_c)
+            continue
+        deferred += 1
+        for g, o in zip(eager.G_c, eager.h_c, strict=True):
+            match = (np.abs(lazy.G_c - g).max(axis=1) < 1e-12) & (np.abs(lazy.h_c - o) < 1e-9)
+            assert match.sum() == 1
+        slack = lazy.G_c @ eager.vertices.T - lazy.h_c[:, None]
+        assert slack.max() <= 1e-9 * scale  # no row cuts the polytope
+        extra += len(lazy.h_c) - len(eager.h_c)
+        np.testing.assert_array_equal(lazy.vertices, eager.vertices)
+        assert lazy.vertex_method == eager.vertex_method
+    assert deferred >= 10 and extra > 0  # the screen does leave redundant rows
+    outside = limb_polytope("rh", *box_limb([1000.0, 0.0, 0.0]), MU, E_X, enumerate_vertices=False)
+    assert not outside.rows_screened and len(outside.h_c) == 6
+    with pytest.raises(EmptyPolytopeError, match="limb 'lf'"):
+        limb_polytope("lf", *box_limb([0.0, 0.0, -1000.0]), MU, np.eye(3), enumerate_vertices=False)
+
+
 def test_vertex_enumeration_methods_agree():
     rng = np.random.default_rng(30)
     for _ in range(20):

@@ -81,8 +81,8 @@ def test_cached_pyramid_is_eq_12_and_still_checks_its_inputs():
 
 
 def test_planner_polytopes_match_the_per_limb_reference(wall_impact):
-    """The planner's stage (stacked maps, cached pyramids) against the per-limb path
-    (limb_polytope with its own map and a fresh pyramid): the same bits;
+    """The planner's stage (stacked maps, cached pyramids, vertices deferred) against the
+    per-limb path (limb_polytope with its own map and a fresh pyramid): the same bits;
     and against cdd's zonotope (the paper's path): each inside the other's facets, to the
     merge of parallel generators (Hausdorff <= PARALLEL_TOL sum |g_k|)."""
     robot, snap, surfaces = wall_impact
@@ -95,8 +95,9 @@ def test_planner_polytopes_match_the_per_limb_reference(wall_impact):
         fmap = limb_force_map(c, *snap.limb_terms(robot, c))
         tau = robot.tau_max[robot.limb_joints[c]]
         args = (c, fmap.C_c, fmap.d_c, -tau, tau, 0.7, near[c].E)
-        ref = limb_polytope(*args, pyramids=PyramidCache())
+        ref = limb_polytope(*args, pyramids=PyramidCache(), enumerate_vertices=False)
         got = step.polytopes[c]
+        assert got.rows_screened
         scale = np.abs(ref.h_c).max()
         assert got.vertices.shape == ref.vertices.shape and got.G_c.shape == ref.G_c.shape
         np.testing.assert_array_equal(got.vertices, ref.vertices)

@@ -175,6 +175,8 @@ class ReducedModelPlanner:
             mu,
             surface.E,
             method=self.config.polytope_method,
+            # The H-form FDQP and the LMPCs read rows only: vertices on demand.
+            enumerate_vertices=self.config.fdqp_form == "vertex",
         )
 
     def polytopes(

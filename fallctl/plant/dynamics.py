@@ -60,6 +60,26 @@ def centroidal_angular_bias(Cv_base_w, Jdot_v_com, mass, p_base, com) -> np.ndar
     return np.asarray(Cv_base_w) - np.cross(lever, mass * np.asarray(Jdot_v_com).reshape(3))
 
 
+def com_rows_from_base(
+    H_base_v: np.ndarray, Cv_base_v: np.ndarray, mass: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """(J_com, Jdot_com v) from the base's translational rows of H and of C(q, v) v.
+
+    With Drake's quaternion floating base, the base's last three velocities are its
+    origin's velocity v_WBo in the world frame and every body's velocity moves with it one
+    to one, so the kinetic energy's gradient in v_WBo is the linear momentum:
+    H_v v = sum_B m_B v_Bcm = M J_com v for every v, i.e. J_com = H_v / M. The same rows
+    of the dynamics, H_v vdot + (C v)_v - tau_g,v = sum F (tau_g,v = M g), against Newton's
+    M (J_com vdot + Jdot_com v) = sum F + M g give Jdot_com v = (C v)_v / M. Both from
+    terms the snapshot already has. Drake's ``CalcJacobianCenterOfMassTranslationalVelocity``
+    and ``CalcBiasCenterOfMassTranslationalAcceleration`` agree to 1e-12
+    (tests/test_angular_momentum.py) but took half of the snapshot: 0.42 ms with them,
+    0.20 ms without (HRP-4-class robot, median of 2000, one core). ``H_base_v`` (3, nv)
+    [kg | kg m], ``Cv_base_v`` (3,) [N], ``mass`` M [kg].
+    """
+    return H_base_v / mass, np.asarray(Cv_base_v) / mass
+
+
 def _floating_base(plant, root: str):
     """The robot's root body and the index in v of its angular velocity w_WB.
 
@@ -94,6 +114,7 @@ class PlantDynamics:
         self._mass = plant.CalcTotalMass(self.context)
         self._base, w0 = _floating_base(plant, robot.spec.root)
         self._base_w = slice(w0, w0 + 3)
+        self._base_v = slice(w0 + 3, w0 + 6)  # v_WBo follows w_WB in Drake's ordering
 
     def snapshot(self, q: np.ndarray, v: np.ndarray, t: float = 0.0) -> DynamicsSnapshot:
         """All terms at (q, v); raises NonFiniteInputError on a NaN state."""
@@ -118,8 +139,7 @@ class PlantDynamics:
             p_ee[limb] = X.translation().copy()
             p_k[limb] = (X.rotation().matrix() @ self._corners[limb]).T + p_ee[limb]
             v_ee[limb] = J_ee[limb] @ v
-        J_com = plant.CalcJacobianCenterOfMassTranslationalVelocity(ctx, _V, W, W)
-        Jd_com = plant.CalcBiasCenterOfMassTranslationalAcceleration(ctx, _V, W, W)
+        J_com, Jd_com = com_rows_from_base(H[self._base_v], Cv[self._base_v], self._mass)
         com = plant.CalcCenterOfMassPositionInWorld(ctx)
         p_base = self._base.EvalPoseInWorld(ctx).translation()
         A_L = centroidal_angular_rows(H[self._base_w], J_com, self._mass, p_base, com)
@@ -139,7 +159,7 @@ class PlantDynamics:
             com=com,
             com_velocity=J_com @ v,
             J_com=J_com,
-            Jdot_v_com=np.asarray(Jd_com).reshape(3),
+            Jdot_v_com=Jd_com,
             mass=self._mass,
             L=A_L @ v,
             A_L=A_L,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 
 import numpy as np
@@ -53,6 +54,12 @@ class ImpactState:
     t_launch: float | None = None
     q_ref: np.ndarray | None = None
     t_contact: float | None = None
+
+    def __deepcopy__(self, memo):
+        # Drake deep-copies an abstract state around every update; the detector never
+        # mutates one in place (each update builds a new ImpactState), so a shallow copy
+        # is a faithful clone.
+        return copy.copy(self)
 
 
 class ImpactDetector(LeafSystem):

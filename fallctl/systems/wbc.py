@@ -12,6 +12,7 @@ control alone, in :func:`fallctl.maths.controller.servo_choice`).
 
 from __future__ import annotations
 
+import copy
 import logging
 import time
 from dataclasses import dataclass, field, replace
@@ -56,6 +57,13 @@ class ControllerState:
     last_stats: tuple = (0.0, 1.0, 0.0, 0.0)
     rest: RestAnchor | None = None
     failures: list = field(default_factory=list)
+
+    def __deepcopy__(self, memo):
+        # Drake clones an abstract state with copy.deepcopy twice per update (1200 clones
+        # in the 3 s wall fall); a shallow copy is enough because the controller never
+        # mutates a state in place: each tick builds a new one (``replace``) whose changed
+        # fields are new objects.
+        return copy.copy(self)
 
     @property
     def t_rest(self) -> float | None:

@@ -9,34 +9,36 @@ sign patterns) or of the pyramid, so clipping those few lines by all rows gives 
 (checked by Euler's relation; checked cdd, then brute force, as fallbacks). Zonotope rows
 that hold strictly on the pyramid capped at the zonotope's largest normal force cannot
 touch eq. 13 and are dropped first. Redundant rows are removed exactly (a facet is tight
-at >= 3 vertices). An empty intersection, or one without interior, raises
+at >= 3 vertices). A caller that needs only the H-representation (the H-form FDQP and
+the LMPCs) may defer the vertices (``enumerate_vertices=False``): when the origin lies
+strictly inside the zonotope, eq. 13 contains the pyramid's apex neighbourhood, so it is
+full-dimensional without any enumeration, and the screened rows describe it exactly (the
+vertices are then computed on first access). An empty intersection, or one without
+interior, raises
 :class:`~fallctl.errors.EmptyPolytopeError` naming the limb and the margin: an exception
 rather than a flag, so that a caller cannot use such a limb without noticing.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
 
-from fallctl.errors import EmptyPolytopeError, LimbInputError, PolyhedronError
-from fallctl.maths.polytope.force_map import as_limb_array
+from fallctl.errors import EmptyPolytopeError, LimbInputError
 from fallctl.maths.polytope.friction import (
     PyramidCache,
     friction_pyramid,
     friction_pyramid_edges,
 )
-from fallctl.maths.polytope.vertices import (
-    VERTEX_TOL,
-    _check_vertices,
-    _enumerate,
-    _facet_rows,
-    chebyshev_margin,
-    clip_lines,
-    normalise_rows,
+from fallctl.maths.polytope.intersection import (
+    Intersection,
+    _intersect,
+    intersect,
+    screened_rows,
 )
+from fallctl.maths.polytope.vertices import VERTEX_TOL
 from fallctl.maths.polytope.zonotope import (
     PARALLEL_TOL,
     torque_zonotope,
@@ -55,123 +57,19 @@ __all__ = [
 ]
 
 
-class Intersection(NamedTuple):
-    """Result of :func:`intersect`: eq. 13 in H- and V-representation."""
-
-    G_c: np.ndarray
-    h_c: np.ndarray
-    vertices: np.ndarray
-    vertex_method: str
-    vertex_fallback_reason: str | None
-
-
-def intersect(
-    G_act,
-    h_act,
-    G_f,
-    h_f=None,
-    *,
-    limb: str = "",
-    outer_vertices=None,
-    edge_lines=None,
-    tol: float = VERTEX_TOL,
-) -> Intersection:
-    """Intersect the torque zonotope (eq. 11) with the friction pyramid (eq. 12): eq. 13.
-
-    Rows are stacked and normalised; zonotope rows that hold strictly on ``outer_vertices``
-    are dropped, the vertices found and the rows that are not facets (tight at < 3 vertices)
-    removed. With ``edge_lines`` the vertices are the end points of those lines clipped by
-    all rows (every edge of eq. 13 lies on an edge of the zonotope or of the pyramid);
-    without, or if that result fails its check, checked cdd with a brute-force fallback
-    (:mod:`fallctl.vertex_enumeration`).
-
-    Parameters
-    ----------
-    G_act : array_like
-        (m, 3) zonotope rows [-].
-    h_act : array_like
-        (m,) zonotope offsets [N].
-    G_f : array_like
-        (k, 3) friction rows [-].
-    h_f : array_like, optional
-        (k,) friction offsets [N] (default zero).
-    limb : str, optional
-        Limb name for error messages.
-    outer_vertices : array_like, optional
-        (q, 3) vertices [N] of a bounded set that contains the intersection, e.g. the pyramid
-        capped at the zonotope's largest normal force; only a speed-up (fewer rows for cdd).
-    edge_lines : tuple of numpy.ndarray, optional
-        ``(P, U)``: (e, 3) points [N] and (e, 3) unit directions of lines carrying every edge
-        of the zonotope (:func:`~fallctl.zonotope.zonotope_edges`) and of the friction
-        pyramid (:func:`friction_pyramid_edges`); the fast path.
-    tol : float, optional
-        Tolerance [-], relative to ``max |h|``.
-
-    Returns
-    -------
-    Intersection
-        ``G_c`` (f, 3) unit facet normals, ``h_c`` (f,) [N], ``vertices`` (nv, 3) [N], and how
-        the vertices were found.
-
-    Raises
-    ------
-    EmptyPolytopeError
-        If the intersection is empty or has no interior (the margin is in the message).
-    LimbInputError
-        On wrong shapes, or if the rows do not bound a polytope.
-    """
-    G_f = as_limb_array(limb, "G_f", G_f, (-1, 3))
-    h_f = np.zeros(len(G_f)) if h_f is None else as_limb_array(limb, "h_f", h_f, (len(G_f),))
-    G_act = as_limb_array(limb, "G_act", G_act, (-1, 3))
-    h_act = as_limb_array(limb, "h_act [N]", h_act, (len(G_act),))
-    if outer_vertices is not None:
-        outer_vertices = as_limb_array(limb, "outer_vertices [N]", outer_vertices, (-1, 3))
-    return _intersect(G_act, h_act, G_f, h_f, limb, outer_vertices, edge_lines, tol)
-
-
-def _intersect(G_act, h_act, G_f, h_f, limb, outer_vertices, edge_lines, tol) -> Intersection:
-    """:func:`intersect` on validated arrays."""
-    G, h, s = normalise_rows(np.concatenate((G_act, G_f)), np.concatenate((h_act, h_f)))
-    h = h / s  # O(1) offsets from here on
-    keep = np.ones(len(h), dtype=bool)
-    if outer_vertices is not None:
-        keep = (G @ (outer_vertices / s).T).max(axis=1) > h - tol
-    keep[len(h_act) :] = True  # friction rows carry the apex and the pyramid's edges
-    G, h = G[keep], h[keep]
-    try:
-        V, vertex_method, reason, rows = None, "edges", None, None
-        if edge_lines is not None:
-            P = np.asarray(edge_lines[0], dtype=float) / s
-            V = clip_lines(G, h, P, np.asarray(edge_lines[1], dtype=float), tol)
-            reason, rows = _check_vertices(G, h, V, tol)
-        if reason is not None or V is None:
-            tried = V is not None
-            V, vertex_method, cdd_reason = _enumerate(G, h, "cdd", tol)
-            vertex_method = "edges->" + vertex_method if tried else vertex_method
-            reason = "; ".join(r for r in (reason, cdd_reason) if r) or None
-            rows = None
-    except PolyhedronError as exc:
-        raise LimbInputError(f"limb '{limb}': eq. 13 rows: {exc}") from None
-    if len(V) == 0:
-        margin = chebyshev_margin(G, h * s)
-        raise EmptyPolytopeError(
-            limb, f"no force satisfies all {len(h)} rows; the best violates one by {-margin:.3g} N"
-        )
-    if reason is not None or vertex_method == "brute_force":  # checked output is 3-D
-        sv = np.linalg.svd(V - V.mean(axis=0), compute_uv=False)
-        if len(V) < 4 or sv[2] <= 1e-6 * sv[0]:
-            raise EmptyPolytopeError(
-                limb,
-                f"the intersection has no interior ({len(V)} vertices, thickness "
-                f"{s * sv[-1] if len(sv) == 3 else 0.0:.3g} N; margin "
-                f"{chebyshev_margin(G, h * s):.3g} N)",
-            )
-    if rows is None:
-        rows = _facet_rows(G @ V.T > h[:, None] - tol)
-    return Intersection(G[rows], h[rows] * s, V * s, vertex_method, reason)
-
-
 _PYRAMIDS = PyramidCache()
+
+
+class _VertexInputs(NamedTuple):
+    """What eq. 13's vertex enumeration needs, kept when a caller defers it."""
+
+    zon: object  # ZonotopeHrep
+    G_f: np.ndarray
+    rays: np.ndarray
+    normal: np.ndarray
+    cap: float
+    mu: float
+    outer: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -183,9 +81,11 @@ class LimbPolytope:
     limb : str
         Limb name.
     G_c, h_c : numpy.ndarray
-        (m, 3) unit facet normals [-] and (m,) offsets [N] of eq. 13, no redundant row.
-    vertices : numpy.ndarray
-        (nv, 3) vertices ``v_c,i`` [N] of eq. 13.
+        (m, 3) unit normals [-] and (m,) offsets [N] of eq. 13. Without redundant row when
+        the vertices were enumerated (``rows_screened`` False); else the screened rows:
+        every facet, and the few zonotope rows the capped-pyramid screen could not drop
+        (recorded wall fall, 69 planning states: median 26 rows against 24 facets). Both
+        describe the same set.
     G_act, h_act : numpy.ndarray
         Torque zonotope rows [-] and offsets [N] (eq. 11).
     G_f : numpy.ndarray
@@ -202,18 +102,19 @@ class LimbPolytope:
     origin_margin_N : float
         ``min_i h_act,i`` [N]: distance of the origin inside the nearest facet plane (< 0:
         outside, by that much).
-    vertex_method : str
-        ``"edges"`` (clipped zonotope and pyramid edges, the closed form's fast path),
-        ``"cdd"`` (the cdd path), or either followed by its fallbacks, e.g.
-        ``"edges->cdd"``, ``"cdd->brute_force"``.
-    vertex_fallback_reason : str or None
-        Why a vertex enumeration's result was rejected.
+    rows_screened : bool
+        Whether the vertex enumeration was deferred (see ``G_c``).
+
+    Properties ``vertices`` ((nv, 3) vertices ``v_c,i`` [N] of eq. 13),
+    ``vertex_method`` (``"edges"``: clipped zonotope and pyramid edges, the closed form's
+    fast path; ``"cdd"``; or either followed by its fallbacks, e.g. ``"edges->cdd"``) and
+    ``vertex_fallback_reason`` (why an enumeration's result was rejected) enumerate the
+    vertices on first access when they were deferred.
     """
 
     limb: str
     G_c: np.ndarray
     h_c: np.ndarray
-    vertices: np.ndarray
     G_act: np.ndarray
     h_act: np.ndarray
     G_f: np.ndarray
@@ -223,8 +124,43 @@ class LimbPolytope:
     n_merged: int
     origin_in_zonotope: bool
     origin_margin_N: float
-    vertex_method: str
-    vertex_fallback_reason: str | None
+    rows_screened: bool = False
+    _deferred: _VertexInputs | None = field(default=None, repr=False, compare=False)
+    _enumerated: list = field(default_factory=list, repr=False, compare=False)
+
+    def _intersection(self) -> Intersection:
+        if not self._enumerated:
+            d = self._deferred
+            lines = _edge_lines(d.zon, d.G_f, d.rays, d.normal, d.cap, d.mu)
+            lines = lines if d.zon.method == "closed_form" else None
+            self._enumerated.append(
+                _intersect(
+                    self.G_act,
+                    self.h_act,
+                    d.G_f,
+                    np.zeros(4),
+                    self.limb,
+                    d.outer,
+                    lines,
+                    VERTEX_TOL,
+                )
+            )
+        return self._enumerated[0]
+
+    @property
+    def vertices(self) -> np.ndarray:
+        """(nv, 3) vertices ``v_c,i`` [N] of eq. 13."""
+        return self._intersection().vertices
+
+    @property
+    def vertex_method(self) -> str:
+        """How the vertices were found (see the class docstring)."""
+        return self._intersection().vertex_method
+
+    @property
+    def vertex_fallback_reason(self) -> str | None:
+        """Why a vertex enumeration's result was rejected (None if none was)."""
+        return self._intersection().vertex_fallback_reason
 
 
 def limb_polytope(
@@ -239,6 +175,7 @@ def limb_polytope(
     method: str = "closed_form",
     parallel_tol: float = PARALLEL_TOL,
     pyramids: PyramidCache | None = None,
+    enumerate_vertices: bool = True,
 ) -> LimbPolytope:
     """Torque-limited friction polytope ``G_c F_c <= h_c`` and its vertices (eq. 10-13).
 
@@ -264,6 +201,12 @@ def limb_polytope(
     pyramids : PyramidCache, optional
         Where eq. 12's rows and edges are kept from step to step; default a module-wide
         cache (keyed on the values of mu and E_c, so sharing it changes no result).
+    enumerate_vertices : bool, optional
+        False: when the origin lies strictly inside the zonotope (then eq. 13 is
+        full-dimensional and holds the apex), return the screened rows and enumerate the
+        vertices only if ``vertices`` is read; else enumerate as with True (default). On
+        the recorded wall fall this takes the polytope stage from 3.5 to 2.2 ms for
+        4 limbs (benchmarks/bench_planner.py).
 
     Returns
     -------
@@ -297,13 +240,12 @@ def limb_polytope(
             limb, f"the torque zonotope's largest normal force is {cap:.3g} N <= 0 (pull only)"
         )
     outer = np.concatenate((np.zeros((1, 3)), rays * (cap * np.sqrt(1.0 + 2.0 * mu * mu))))
-    lines = _edge_lines(zon, G_f, rays, normal, cap, mu) if zon.method == "closed_form" else None
-    inter = _intersect(zon.G_act, zon.h_act, G_f, np.zeros(4), limb, outer, lines, VERTEX_TOL)
-    return LimbPolytope(
+    deferred = _VertexInputs(zon, G_f, rays, normal, cap, mu, outer)
+    # The apex F = 0 strictly inside the zonotope: eq. 13 holds a neighbourhood of it
+    # in the pyramid, so it is full-dimensional and the screen's rows are enough.
+    interior = margin > VERTEX_TOL * float(np.abs(zon.h_act).max())
+    polytope = dict(
         limb=limb,
-        G_c=inter.G_c,
-        h_c=inter.h_c,
-        vertices=inter.vertices,
         G_act=zon.G_act,
         h_act=zon.h_act,
         G_f=G_f,
@@ -313,9 +255,15 @@ def limb_polytope(
         n_merged=zon.n_merged,
         origin_in_zonotope=margin >= 0.0,
         origin_margin_N=margin,
-        vertex_method=inter.vertex_method,
-        vertex_fallback_reason=inter.vertex_fallback_reason,
     )
+    if not enumerate_vertices and interior:
+        G, h, scale = screened_rows(zon.G_act, zon.h_act, G_f, np.zeros(4), outer, VERTEX_TOL)
+        return LimbPolytope(
+            G_c=G, h_c=h * scale, rows_screened=True, _deferred=deferred, **polytope
+        )
+    lines = _edge_lines(zon, G_f, rays, normal, cap, mu) if zon.method == "closed_form" else None
+    inter = _intersect(zon.G_act, zon.h_act, G_f, np.zeros(4), limb, outer, lines, VERTEX_TOL)
+    return LimbPolytope(G_c=inter.G_c, h_c=inter.h_c, _enumerated=[inter], **polytope)
 
 
 def _edge_lines(zon, G_f, rays, normal, cap: float, mu: float):
