@@ -5,7 +5,8 @@ Run: ``python benchmarks/bench_closed_loop.py [--controllers pd adaptive-mpc] [-
 
 Times ``run_fall`` without outputs (no replay, no plots), each run in its own process,
 and prints simulated time / wall time per controller (median over the repeats; target
-for adaptive-mpc: at least 1, and at least 0.6 of pd's in the same run). With
+for adaptive-mpc: at least 1, and at least 0.6 of pd's in the same run), then the same
+runs' simulated time / process CPU time, steadier when other processes share the cores. With
 ``--before SRC`` (a fallctl source tree, e.g. ``git archive`` of main, with
 ``fallctl/diagrams`` linked to its ``diagrams``) the old code runs the same falls in the
 same run, alternating with the new, and the ratios are printed; not a test.
@@ -26,10 +27,10 @@ logging.disable(logging.WARNING)
 from fallctl.app.simulate import run_fall
 from fallctl.config import load_scenario
 controller, duration = sys.argv[1], float(sys.argv[2])
-t0 = time.perf_counter()
+t0, c0 = time.perf_counter(), time.process_time()
 result = run_fall(load_scenario(), controller, duration=duration, replay=False, plots=False)
-wall = time.perf_counter() - t0
-print(json.dumps({"wall_s": wall, "summary": result.summary}, default=str))
+wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+print(json.dumps({"wall_s": wall, "cpu_s": cpu, "summary": result.summary}, default=str))
 """
 
 
@@ -49,14 +50,34 @@ def one_run(controller: str, duration: float, src: str | None) -> dict:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def measure(controllers, duration, repeat, trees: dict) -> dict:
-    """{tree: {controller: [real-time factors]}}, the trees alternating run by run."""
+def measure(controllers, duration, repeat, trees: dict) -> tuple[dict, dict]:
+    """{tree: {controller: [real-time factors]}} on wall and on CPU time, the trees
+    alternating run by run."""
     rtf = {name: {c: [] for c in controllers} for name in trees}
+    cpu = {name: {c: [] for c in controllers} for name in trees}
     for _ in range(repeat):
         for c in controllers:
             for name, src in trees.items():
-                rtf[name][c].append(duration / one_run(c, duration, src)["wall_s"])
-    return rtf
+                run = one_run(c, duration, src)
+                rtf[name][c].append(duration / run["wall_s"])
+                cpu[name][c].append(duration / run["cpu_s"])
+    return rtf, cpu
+
+
+def print_table(title, factors, controllers, trees):
+    """Median factors per controller and tree, their ratio, and adaptive-mpc / pd."""
+    print(title)
+    print(f"{'controller':<13}" + "".join(f"{name:>13}" for name in trees) + "   ratio")
+    med = {n: {c: statistics.median(factors[n][c]) for c in controllers} for n in trees}
+    for c in controllers:
+        line = f"{c:<13}" + "".join(f"{med[n][c]:13.2f}" for n in trees)
+        if "before" in med:
+            line += f"   {med['after'][c] / med['before'][c]:5.2f}"
+        print(line)
+    if "pd" in controllers and "adaptive-mpc" in controllers:
+        for n in trees:
+            ratio = med[n]["adaptive-mpc"] / med[n]["pd"]
+            print(f"{n}: adaptive-mpc / pd {ratio:.2f} (target >= 0.6)")
 
 
 def main():
@@ -70,24 +91,15 @@ def main():
     trees = {"after": None}
     if args.before:
         trees["before"] = args.before
-    rtf = measure(args.controllers, args.duration, args.repeat, trees)
-    print(f"closed loop, {args.duration:.1f} s wall fall, median of {args.repeat} runs each")
-    print(f"{'controller':<13}" + "".join(f"{name + ' RTF':>13}" for name in trees) + "   ratio")
-    for c in args.controllers:
-        med = {name: statistics.median(rtf[name][c]) for name in trees}
-        line = f"{c:<13}" + "".join(f"{med[name]:13.2f}" for name in trees)
-        if "before" in med:
-            line += f"   {med['after'] / med['before']:5.2f}"
-        print(line)
-    if "pd" in args.controllers and "adaptive-mpc" in args.controllers:
-        for name in trees:
-            ratio = statistics.median(rtf[name]["adaptive-mpc"]) / statistics.median(
-                rtf[name]["pd"]
-            )
-            print(f"{name}: adaptive-mpc / pd real-time factor {ratio:.2f} (target >= 0.6)")
+    rtf, cpu = measure(args.controllers, args.duration, args.repeat, trees)
+    head = f"closed loop, {args.duration:.1f} s wall fall, median of {args.repeat} runs each"
+    print_table(f"{head}: real-time factor (simulated / wall time)", rtf, args.controllers, trees)
+    # On a machine shared with other runs the wall time includes waits for a core; the
+    # process's CPU time does not, so it compares trees and controllers more steadily.
+    print_table("same runs, simulated time / process CPU time", cpu, args.controllers, trees)
     if args.json:
         with open(args.json, "w") as f:
-            json.dump(rtf, f)
+            json.dump({"wall": rtf, "cpu": cpu}, f)
 
 
 if __name__ == "__main__":
