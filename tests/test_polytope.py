@@ -278,19 +278,25 @@ def test_friction_pyramid_on_a_10_degree_wall():
     assert (G_f @ np.array([0.0, 0.0, 100.0]) > 0.0).any()  # vertical support is not
 
 
+def random_limb_polytopes(rng, n, count=25):
+    """(C, d, lo, hi, E) and the polytope of ``count`` random limbs (walls and random
+    contact frames), those with an empty intersection left out."""
+    for k in range(count):
+        C, d, lo, hi = random_map(rng, n)
+        E = wall_frame() if k % 3 == 0 else random_rotation(rng)
+        try:
+            yield (C, d, lo, hi, E), limb_polytope("rh", C, d, lo, hi, MU, E)
+        except EmptyPolytopeError:
+            continue
+
+
 @pytest.mark.parametrize("n", [6, 7])
 def test_intersection_h_and_v_representations_agree(n):
     rng = np.random.default_rng(20 + n)
     W = rng.normal(size=(8, 3))
     W /= np.linalg.norm(W, axis=1)[:, None]
     built = checked = fast = 0
-    for k in range(25):
-        C, d, lo, hi = random_map(rng, n)
-        E = wall_frame() if k % 3 == 0 else random_rotation(rng)
-        try:
-            poly = limb_polytope("rh", C, d, lo, hi, MU, E)
-        except EmptyPolytopeError:
-            continue
+    for (C, d, lo, hi, _), poly in random_limb_polytopes(rng, n):
         V, G_c, h_c = poly.vertices, poly.G_c, poly.h_c
         scale = np.abs(poly.h_act).max()
         slack = G_c @ V.T - h_c[:, None]
@@ -326,13 +332,7 @@ def test_deferred_vertices_keep_every_facet_and_only_redundant_extra_rows(n):
     zonotope the vertices are enumerated at once (the emptiness check needs them)."""
     rng = np.random.default_rng(40 + n)
     deferred = extra = 0
-    for k in range(25):
-        C, d, lo, hi = random_map(rng, n)
-        E = wall_frame() if k % 3 == 0 else random_rotation(rng)
-        try:
-            eager = limb_polytope("rh", C, d, lo, hi, MU, E)
-        except EmptyPolytopeError:
-            continue
+    for (C, d, lo, hi, E), eager in random_limb_polytopes(rng, n):
         lazy = limb_polytope("rh", C, d, lo, hi, MU, E, enumerate_vertices=False)
         scale = np.abs(eager.h_act).max()
         assert lazy.rows_screened == (eager.origin_margin_N > 1e-9 * scale)
