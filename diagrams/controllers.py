@@ -228,6 +228,7 @@ def _adaptive_summary(extras, context, logs, robot) -> dict:
         )
         lmpc = extras["lmpc"]
         out.update(lmpc.deadline_summary(lmpc.GetMyContextFromRoot(context)))
+        out.update(lmpc.first_plan_summary(lmpc.GetMyContextFromRoot(context)))
     else:
         out["stop_time_s"] = s.t_rest
     return out

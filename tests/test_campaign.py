@@ -16,6 +16,7 @@ import pytest
 import yaml
 
 from fallctl.app.campaign import is_success, run_campaign
+from fallctl.app.campaign_report import severity_table
 from fallctl.app.campaign_spec import parse_campaign_spec
 from fallctl.app.cli import main
 from fallctl.app.results import append_rows, finished_pairs, part_files, read_rows
@@ -211,6 +212,41 @@ def test_results_append_and_read_back_with_different_columns(tmp_path):
     rows = read_rows(tmp_path)
     assert [(r["sample"], r["x"]) for r in rows] == [("s0", None), ("s1", 1.5)]  # first kept
     assert finished_pairs(tmp_path) == {("s0", "pd"), ("s1", "pd")}
+
+
+def test_severity_table_reads_every_arm_against_the_planning_arms_distance():
+    """Each sample's band comes from its planning run; the other arms' runs of that sample
+    fall in the same band, and every controller's cells add up to its runs."""
+    distances = {"s0": 0.01, "s1": 0.025, "s2": 0.05, "s3": 0.2, "s4": None}
+    rows = []
+    for i, (sample, d) in enumerate(distances.items()):
+        rows.append(
+            {
+                "sample": sample,
+                "controller": "adaptive-mpc",
+                "status": "ok",
+                "braking_distance_m": d,
+                "success": i % 2 == 0,
+            }
+        )
+        rows.append({"sample": sample, "controller": "pd", "status": "ok", "success": True})
+    rows.append({"sample": "s5", "controller": "pd", "status": "error", "success": False})
+    header, table = severity_table(rows)
+    assert header == [
+        "controller",
+        "0-2 cm",
+        "2-3 cm",
+        "3-4 cm",
+        "4-6 cm",
+        ">= 6 cm",
+        "no braking distance",
+    ]
+    by = {line[0]: line[1:] for line in table}
+    assert by["adaptive-mpc"] == ["1 / 1", "0 / 1", "-", "1 / 1", "0 / 1", "1 / 1"]
+    assert by["pd"] == ["1 / 1", "1 / 1", "-", "1 / 1", "1 / 1", "1 / 1"]  # s5 errored
+    for cells in by.values():
+        assert sum(int(c.split(" / ")[1]) for c in cells if c != "-") == 5
+    assert severity_table([r for r in rows if r["controller"] == "pd"]) is None
 
 
 # --- campaigns on Ray -------------------------------------------------------------------

@@ -51,6 +51,29 @@ def test_phase_sequence_of_section_vi(mpc_fall):
     assert s["first_plan_time_s"] <= t_track + 1e-9
 
 
+def test_braking_distance_agrees_with_the_logged_plan_and_state(mpc_fall):
+    """The summary's braking distance |sdot0| / (2 k) at the first plan, against the k the
+    planner's status port logged then and the CoM velocity of the logged plant state
+    (fall_logs, from q and v); and the CoM's travel from there to the planner's stop is of
+    that order (the capacity changes as the limbs move, so it is no strict bound)."""
+    s = mpc_fall.summary
+    t_plan = s["first_plan_time_s"]
+    t, status = mpc_fall.logs["planner_status"]
+    i = int(np.searchsorted(t, t_plan - 1e-9))
+    assert status[i, 0] > 0.5 and (i == 0 or status[i - 1, 0] < 0.5), "first plan logged then"
+    assert s["first_plan_k_per_s"] == pytest.approx(status[i, 3], rel=1e-12)
+    tv, v = mpc_fall.logs["com_velocity"]
+    speed = np.linalg.norm(v[int(np.searchsorted(tv, t_plan - 1e-9))])
+    assert s["first_plan_com_speed_mps"] == pytest.approx(speed, rel=1e-9)
+    assert s["braking_distance_m"] == pytest.approx(speed / (2 * status[i, 3]), rel=1e-9)
+    tc, com = mpc_fall.logs["com_position"]
+    j = int(np.searchsorted(tc, t_plan - 1e-9))
+    travel = np.linalg.norm(com[np.searchsorted(tc, s["stop_time_s"])] - com[j])
+    d = s["braking_distance_m"]
+    print(f"\nbraking distance {100 * d:.1f} cm, CoM travel to the stop {100 * travel:.1f} cm")
+    assert 0.5 * d < travel < 10 * d  # paper's fall: 2.5 and 2.8 cm
+
+
 def test_damping_dominates_stiffness_at_impact(mpc_fall, robot):
     """Paper Fig. 4-5: at impact the error is near zero while the joints move fast, so
     the damping term B qdot carries the compliant torque, not K e.

@@ -74,8 +74,15 @@ def test_rows_carry_each_runs_deadline_accounting(comparison):
         summary = json.loads((out / r["run"] / "summary.json").read_text())
         if r["controller"] == "pd":
             assert r.get("planner_steps") is None and r.get("qp_ticks_over_period") is None
+            assert r.get("braking_distance_m") is None  # no planner, no first plan
             continue
         assert r["planner_steps"] == summary["planner_steps"] > 0
+        k, speed = r["first_plan_k_per_s"], r["first_plan_com_speed_mps"]
+        assert k == summary["first_plan_k_per_s"] >= 0
+        if k > 0:
+            assert r["braking_distance_m"] == pytest.approx(speed / (2 * k), rel=1e-12)
+        else:  # the ground fall's first plan has no braking capacity
+            assert r["braking_distance_m"] is None
         assert 0 <= r["planner_steps_over_period"] <= r["planner_steps"]
         assert r["qp_ticks_over_period"] == summary["qp_ticks_over_period"] <= r["qp_solves"]
         assert r["planner_step_time_p50_ms"] <= r["planner_step_time_max_ms"]

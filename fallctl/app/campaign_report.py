@@ -97,6 +97,53 @@ def paired_table(rows: list[dict]) -> tuple[list[str], list[list[str]]]:
     return header, table
 
 
+# Bands of the braking distance [m] (runs.FIRST_PLAN_COLUMNS): on 200 wall_mc falls the
+# method kept its promise on 99 % of those under 2 cm and 7 % of those over 6 cm.
+BRAKING_BANDS_M = (0.0, 0.02, 0.03, 0.04, 0.06, float("inf"))
+
+
+def sample_braking_distances(rows: list[dict]) -> dict[str, float | None]:
+    """Per sample, the braking distance [m] of its first run that planned (in arm order)."""
+    out: dict[str, float | None] = {}
+    for r in rows:
+        if r.get("braking_distance_m") is not None and out.get(r["sample"]) is None:
+            out[r["sample"]] = r["braking_distance_m"]
+    return out
+
+
+def severity_table(rows: list[dict]) -> tuple[list[str], list[list[str]]] | None:
+    """Successes / runs of every controller per band of the sample's braking distance.
+
+    The distance is the reduced model's (|sdot0| / (2 k) at the first plan of the
+    sample's planning arm), so every controller is read against the same severity of the
+    same fall. None when no arm planned.
+    """
+    distance = sample_braking_distances(rows)
+    if not distance:
+        return None
+    bands = list(itertools.pairwise(BRAKING_BANDS_M))
+    names = [
+        f"{100 * lo:g}-{100 * hi:g} cm" if hi < float("inf") else f">= {100 * lo:g} cm"
+        for lo, hi in bands
+    ]
+    header = ["controller", *names, "no braking distance"]
+    table = []
+    for c in ordered(rows, "controller"):
+        ran = [r for r in rows if r["controller"] == c and r.get("status") != "error"]
+        cells = []
+        for band in [*bands, None]:
+            if band is None:
+                mine = [r for r in ran if distance.get(r["sample"]) is None]
+            else:
+                lo, hi = band
+                d = [(r, distance.get(r["sample"])) for r in ran]
+                mine = [r for r, x in d if x is not None and lo <= x < hi]
+            k = sum(bool(r.get("success")) for r in mine)
+            cells.append(f"{k} / {len(mine)}" if mine else "-")
+        table.append([c, *cells])
+    return header, table
+
+
 def worst_table(worst: list[dict], out_dir: Path) -> tuple[list[str], list[list[str]]]:
     """The worst runs with their scenario files and the command that replays each.
 
@@ -143,6 +190,18 @@ def _vary_items(spec: CampaignSpec) -> list[str]:
     return items or ["nothing: every sample is the base scenario"]
 
 
+def _severity_blocks(rows: list[dict]) -> list[tuple]:
+    table = severity_table(rows)
+    if table is None:
+        return []
+    text = (
+        "Successes / runs per band of the sample's braking distance: the CoM travel to "
+        "stop under the largest braking force of eq. 23 at the first plan, |sdot0| / (2 k), "
+        "the reduced model's own measure of how hard the fall is to stop."
+    )
+    return [("h2", "Success by braking distance"), ("p", text), ("table", *table)]
+
+
 def report_blocks(
     spec: CampaignSpec, rows: list[dict], worst: list[dict], plots: dict, out_dir: Path
 ) -> list:
@@ -164,6 +223,7 @@ def report_blocks(
         ("table", *success_table(rows, spec.max_torque_ratio)),
         ("h2", "Paired differences of the success rates"),
         ("table", *paired_table(rows)),
+        *_severity_blocks(rows),
         ("h2", f"Worst {len(worst)} runs"),
         ("table", *worst_table(worst, out_dir)),
     ]
@@ -196,6 +256,8 @@ __all__ = [
     "paired_differences",
     "paired_table",
     "report_blocks",
+    "sample_braking_distances",
+    "severity_table",
     "success_rates",
     "success_table",
     "worst_table",

@@ -78,7 +78,7 @@ def fall_row(
         "wall_time_s": s["wall_time_s"],
     }
     row.update(metrics.as_row())
-    row.update({k: s[k] for k in DEADLINE_COLUMNS if k in s})
+    row.update({k: s[k] for k in DEADLINE_COLUMNS + FIRST_PLAN_COLUMNS if k in s})
     return row
 
 
@@ -106,10 +106,16 @@ DEADLINE_COLUMNS = (
 )
 
 
+# The reduced model's own view of the fall at its first plan (adaptive-mpc only): the
+# FDQP's braking rate k, the CoM speed and the braking distance |sdot0| / (2 k), a
+# severity measure to read a campaign's outcomes against (fallctl.maths.planner).
+FIRST_PLAN_COLUMNS = ("first_plan_k_per_s", "first_plan_com_speed_mps", "braking_distance_m")
+
+
 def exception_message(exc: BaseException) -> str:
     """``"TypeName: first line of the message"``: an error row's ``error``."""
     message = str(exc).splitlines()[0] if str(exc) else ""
     return f"{type(exc).__name__}: {message}"
 
 
-__all__ = ["DEADLINE_COLUMNS", "exception_message", "fall_row"]
+__all__ = ["DEADLINE_COLUMNS", "FIRST_PLAN_COLUMNS", "exception_message", "fall_row"]

@@ -326,6 +326,23 @@ def nearest_surfaces(
     }
 
 
+def braking_distance(sdot0, k: float) -> float | None:
+    """Shortest CoM travel [m] to stop under eq. 23's largest braking force, held constant.
+
+    Eq. 23 splits the braking force -k M sdot0 among the limbs' polytopes; with the FDQP's
+    k (the largest rate the polytopes allow, eq. 27-28) the CoM decelerates at
+    k |sdot0| at most, and at that deceleration it stops after |sdot0|^2 / (2 k |sdot0|)
+    = |sdot0| / (2 k). A severity measure from the reduced model itself, at the state of
+    the first plan (fallctl's; the paper does not use it): on 54 randomised wall falls
+    (campaigns/wall_mc.yaml, seed 1: the 34 adaptive-mpc failures and 20 successes) it
+    was 2.3 cm median where the method kept its promise and 5.5 cm where it did not.
+    ``sdot0`` (3,) [m/s], ``k`` [1/s]; None for k <= 0 (no braking capacity: a ground
+    fall's first plan has k = 0), so that tables and JSON carry no infinity.
+    """
+    speed = float(np.linalg.norm(sdot0))
+    return speed / (2.0 * k) if k > 0.0 else None
+
+
 def deadline_stats(step_times_s: np.ndarray, period_s: float) -> dict:
     """Median, p99 and max [ms] of planning-step wall times, and the steps over the period.
 

@@ -18,7 +18,12 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem
 
 from fallctl.maths.lmpc.recombine import CoMTrajectory
-from fallctl.maths.planner import ReducedModelPlanner, deadline_stats, nearest_surfaces
+from fallctl.maths.planner import (
+    ReducedModelPlanner,
+    braking_distance,
+    deadline_stats,
+    nearest_surfaces,
+)
 from fallctl.model.spec import LIMB_NAMES
 
 log = logging.getLogger("fallctl.planner")
@@ -107,6 +112,7 @@ class PlannerState:
     step_times: tuple = ()
     n_overruns: int = 0
     n_overrun_holds: int = 0
+    first_plan: tuple | None = None  # (k [1/s], CoM velocity sdot0 [m/s]) of the first plan
 
     def __deepcopy__(self, memo):
         # Drake clones an abstract state with copy.deepcopy before every update (405
@@ -190,6 +196,18 @@ class LmpcSystem(LeafSystem):
         out["planner_solver_fallbacks"] = self._planner.n_solver_fallbacks
         return out
 
+    def first_plan_summary(self, context) -> dict:
+        """K [1/s], CoM speed [m/s] and braking distance [m] (eq. 23) at the first plan."""
+        first = self.planner_state(context).first_plan
+        if first is None:
+            return {}
+        k, sdot0 = first
+        return {
+            "first_plan_k_per_s": float(k),
+            "first_plan_com_speed_mps": float(np.linalg.norm(sdot0)),
+            "braking_distance_m": braking_distance(sdot0, k),
+        }
+
     def _update(self, context, state):
         t_start = time.perf_counter()
         old: PlannerState = context.get_abstract_state(0).get_value()
@@ -233,6 +251,7 @@ class LmpcSystem(LeafSystem):
             new.n_plans += 1
             if new.t_first_plan is None:
                 new.t_first_plan = t
+                new.first_plan = (new.k, snap.com_velocity.copy())
         elif step.success:
             new.n_overrun_holds += 1
         else:
