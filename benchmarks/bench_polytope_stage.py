@@ -4,12 +4,13 @@ Run: ``python benchmarks/bench_polytope_stage.py [--repeat N]``
 
 On every recorded state of the wall fall (``benchmarks/recorded.py``), alternately:
 
-- ``per limb``: main's path, limb by limb ``limb_force_map`` (eq. 9) then
-  ``limb_polytope`` with its friction pyramid (eq. 12) built and checked anew;
+- ``per limb``: limb by limb ``limb_force_map`` (eq. 9) then ``limb_polytope`` with its
+  friction pyramid (eq. 12) built and checked anew, vertices deferred as the planner's;
 - ``stacked``: ``ReducedModelPlanner.polytopes``, the force maps stacked by joint count
   (``polytope.batch``) and the pyramids cached per (mu, E_c).
 
-Both give the same bits (checked here on every state, and in the tests); prints the
+Both give the same bits, rows and (read after the timing) vertices (checked here on every
+state, and in the tests); prints the
 median, p99 and max [ms] of the stage for all contacting limbs, and the ratio of medians.
 Not a test: timings on a shared machine are noisy.
 """
@@ -36,7 +37,15 @@ def per_limb(robot, snap, limbs, surfaces, mu):
         fmap = limb_force_map(c, *snap.limb_terms(robot, c))
         tau = robot.tau_max[robot.limb_joints[c]]
         out[c] = limb_polytope(
-            c, fmap.C_c, fmap.d_c, -tau, tau, mu, surfaces[c].E, pyramids=PyramidCache()
+            c,
+            fmap.C_c,
+            fmap.d_c,
+            -tau,
+            tau,
+            mu,
+            surfaces[c].E,
+            pyramids=PyramidCache(),
+            enumerate_vertices=False,  # as the planner's H-form path
         )
     return out
 

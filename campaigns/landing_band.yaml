@@ -1,6 +1,7 @@
 # The landing band (wbqp.landing_jump_per_speed, fallctl/maths/wbqp/impact_band.py) on
 # the falls of wall_mc.yaml (same seed, sampler and ranges: the same 200 samples), for
-# adaptive-mpc only: k0 (0, the main branch's behaviour, bit for bit), 2.5 and 3.0.
+# adaptive-mpc only: k0 (one band for every joint, the behaviour before the band), k25
+# (2.5, the default) and k30.
 # fallctl campaign campaigns/landing_band.yaml [--samples N] [--out DIR] [--jobs 1]
 # python benchmarks/paired_campaigns.py DIR:adaptive-mpc@k0 DIR:adaptive-mpc@k25 ...
 name: landing_band

@@ -97,8 +97,9 @@ def paired_table(rows: list[dict]) -> tuple[list[str], list[list[str]]]:
     return header, table
 
 
-# Bands of the braking distance [m] (runs.FIRST_PLAN_COLUMNS): on 200 wall_mc falls the
-# method kept its promise on 99 % of those under 2 cm and 7 % of those over 6 cm.
+# Bands of the braking distance [m] (runs.FIRST_PLAN_COLUMNS): on the 200 falls of
+# campaigns/wall_mc.yaml adaptive-mpc succeeded on 80 of the 85 under 2 cm, 3 of the 18
+# from 6 cm on.
 BRAKING_BANDS_M = (0.0, 0.02, 0.03, 0.04, 0.06, float("inf"))
 
 

@@ -333,9 +333,10 @@ def braking_distance(sdot0, k: float) -> float | None:
     k (the largest rate the polytopes allow, eq. 27-28) the CoM decelerates at
     k |sdot0| at most, and at that deceleration it stops after |sdot0|^2 / (2 k |sdot0|)
     = |sdot0| / (2 k). A severity measure from the reduced model itself, at the state of
-    the first plan (fallctl's; the paper does not use it): on 54 randomised wall falls
-    (campaigns/wall_mc.yaml, seed 1: the 34 adaptive-mpc failures and 20 successes) it
-    was 2.3 cm median where the method kept its promise and 5.5 cm where it did not.
+    the first plan (fallctl's; the paper does not use it): on the 200 falls of
+    campaigns/wall_mc.yaml (seed 1) it was 2.0 cm median where adaptive-mpc came to rest
+    without a trunk or head strike and 5.2 cm where it did not; under 3 cm 96 % of the
+    falls ended so, from 4 cm on 44 %.
     ``sdot0`` (3,) [m/s], ``k`` [1/s]; None for k <= 0 (no braking capacity: a ground
     fall's first plan has k = 0), so that tables and JSON carry no infinity.
     """

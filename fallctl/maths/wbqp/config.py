@@ -43,8 +43,10 @@ class WbqpConfig:
     torque limits from 179 to 196 and within 1.1 tau_max from 187 to 200 (largest peak
     1.58 -> 1.10), but those at rest with no trunk or head strike from 166 to 165 and the
     strikes from 26 to 27 (paired: 5 rests lost, 4 gained); kappa = 3: 197, 199, 163, 27.
-    Less damping at a landing hand trades a few rests for the limits, so 0 (the default)
-    keeps one band for every joint. ``qddot_max``
+    2.5 is the default: the rests moved within the campaign's noise (paired, 5 lost and 4
+    gained; on the tree with the deferred polytope vertices 6 and 3, McNemar's exact
+    p = 0.51, success 74.5 -> 80.0 %), while staying within the torque limits is the
+    method's promise; 0 keeps one band for every joint (the runs before, bit for bit). ``qddot_max``
     [rad/s^2] bounds joint accelerations, ``force_max`` [N] each generator weight.
     ``solver``: "daqp" (default: a dense active-set method, exact, see
     `fallctl.maths.dense_qp`), "clarabel" (interior point through Drake, exact, 10-60x
@@ -87,7 +89,7 @@ class WbqpConfig:
     servo_dt: float = 0.001
     control_dt: float = 0.005
     servo_velocity_jump: float = 3.0
-    landing_jump_per_speed: float = 0.0
+    landing_jump_per_speed: float = 2.5
     qddot_max: float = 500.0
     force_max: float = 5000.0
     solver: str = "daqp"
