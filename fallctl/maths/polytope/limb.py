@@ -205,8 +205,9 @@ def limb_polytope(
         False: when the origin lies strictly inside the zonotope (then eq. 13 is
         full-dimensional and holds the apex), return the screened rows and enumerate the
         vertices only if ``vertices`` is read; else enumerate as with True (default). On
-        the recorded wall fall this takes the polytope stage from 3.5 to 2.2 ms for
-        4 limbs (benchmarks/bench_planner.py).
+        the recorded wall fall this took the planner's polytope stage from 2.77 to
+        1.27 ms for 4 limbs (median, quiet 2-core machine, benchmarks/run_all.py), the
+        FDQP and the LMPCs paying 0.5 ms of it back for the screened rows.
 
     Returns
     -------
