@@ -31,7 +31,7 @@ from fallctl.plant.scene import make_robot_index
 
 
 def per_limb(robot, snap, limbs, surfaces, mu):
-    """main's stage: one limb after the other, nothing kept between calls."""
+    """The per-limb stage: one limb after the other, nothing kept between calls."""
     out = {}
     for c in limbs:
         fmap = limb_force_map(c, *snap.limb_terms(robot, c))

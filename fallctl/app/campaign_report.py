@@ -130,17 +130,18 @@ def severity_table(rows: list[dict]) -> tuple[list[str], list[list[str]]] | None
     header = ["controller", *names, "no braking distance"]
     table = []
     for c in ordered(rows, "controller"):
-        ran = [r for r in rows if r["controller"] == c and r.get("status") != "error"]
+        ran = [
+            (distance.get(r["sample"]), bool(r.get("success")))
+            for r in rows
+            if r["controller"] == c and r.get("status") != "error"
+        ]
         cells = []
         for band in [*bands, None]:
             if band is None:
-                mine = [r for r in ran if distance.get(r["sample"]) is None]
+                mine = [ok for d, ok in ran if d is None]
             else:
-                lo, hi = band
-                d = [(r, distance.get(r["sample"])) for r in ran]
-                mine = [r for r, x in d if x is not None and lo <= x < hi]
-            k = sum(bool(r.get("success")) for r in mine)
-            cells.append(f"{k} / {len(mine)}" if mine else "-")
+                mine = [ok for d, ok in ran if d is not None and band[0] <= d < band[1]]
+            cells.append(f"{sum(mine)} / {len(mine)}" if mine else "-")
         table.append([c, *cells])
     return header, table
 

@@ -103,10 +103,6 @@ class WholeBodyController(LeafSystem):
         n = self._n = len(robot.joint_names)
         groups = [j.group for j in robot.spec.joints]
         self.compliant = np.array([g in LIMB_NAMES for g in groups])
-        names = list(robot.joint_names)
-        self._limb_joints = {
-            c: np.array([names.index(j) for j in robot.spec.limb(c).joints]) for c in LIMB_NAMES
-        }
         nv = int(max(robot.v_index)) + 1
         self.qp = WholeBodyQP(
             nv,
@@ -275,7 +271,7 @@ class WholeBodyController(LeafSystem):
         """The servo band's per-joint floor [rad/s] (``impact_band.landing_floor``)."""
         wbqp = self.config.wbqp
         per_speed, h = wbqp.landing_jump_per_speed, wbqp.control_dt
-        return landing_floor(snap, surfaces, self._limb_joints, self._n, per_speed, h)
+        return landing_floor(snap, surfaces, self._robot.limb_joints, self._n, per_speed, h)
 
     def _solve(self, context, snap, q, v, plan, q_impact):
         """The whole-body QP of eq. 1 at this tick's state, contacts and tasks."""

@@ -64,7 +64,6 @@ class _VertexInputs(NamedTuple):
     """What eq. 13's vertex enumeration needs, kept when a caller defers it."""
 
     zon: object  # ZonotopeHrep
-    G_f: np.ndarray
     rays: np.ndarray
     normal: np.ndarray
     cap: float
@@ -131,13 +130,14 @@ class LimbPolytope:
     def _intersection(self) -> Intersection:
         if not self._enumerated:
             d = self._deferred
-            lines = _edge_lines(d.zon, d.G_f, d.rays, d.normal, d.cap, d.mu)
-            lines = lines if d.zon.method == "closed_form" else None
+            lines = None
+            if d.zon.method == "closed_form":
+                lines = _edge_lines(d.zon, self.G_f, d.rays, d.normal, d.cap, d.mu)
             self._enumerated.append(
                 _intersect(
                     self.G_act,
                     self.h_act,
-                    d.G_f,
+                    self.G_f,
                     np.zeros(4),
                     self.limb,
                     d.outer,
@@ -241,11 +241,10 @@ def limb_polytope(
             limb, f"the torque zonotope's largest normal force is {cap:.3g} N <= 0 (pull only)"
         )
     outer = np.concatenate((np.zeros((1, 3)), rays * (cap * np.sqrt(1.0 + 2.0 * mu * mu))))
-    deferred = _VertexInputs(zon, G_f, rays, normal, cap, mu, outer)
     # The apex F = 0 strictly inside the zonotope: eq. 13 holds a neighbourhood of it
     # in the pyramid, so it is full-dimensional and the screen's rows are enough.
     interior = margin > VERTEX_TOL * float(np.abs(zon.h_act).max())
-    polytope = dict(
+    common = dict(
         limb=limb,
         G_act=zon.G_act,
         h_act=zon.h_act,
@@ -259,12 +258,11 @@ def limb_polytope(
     )
     if not enumerate_vertices and interior:
         G, h, scale = screened_rows(zon.G_act, zon.h_act, G_f, np.zeros(4), outer, VERTEX_TOL)
-        return LimbPolytope(
-            G_c=G, h_c=h * scale, rows_screened=True, _deferred=deferred, **polytope
-        )
+        deferred = _VertexInputs(zon, rays, normal, cap, mu, outer)
+        return LimbPolytope(G_c=G, h_c=h * scale, rows_screened=True, _deferred=deferred, **common)
     lines = _edge_lines(zon, G_f, rays, normal, cap, mu) if zon.method == "closed_form" else None
     inter = _intersect(zon.G_act, zon.h_act, G_f, np.zeros(4), limb, outer, lines, VERTEX_TOL)
-    return LimbPolytope(G_c=inter.G_c, h_c=inter.h_c, _enumerated=[inter], **polytope)
+    return LimbPolytope(G_c=inter.G_c, h_c=inter.h_c, _enumerated=[inter], **common)
 
 
 def _edge_lines(zon, G_f, rays, normal, cap: float, mu: float):
