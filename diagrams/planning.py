@@ -22,7 +22,7 @@ def AddPlanner(
     systems and the shared :class:`ReducedModelPlanner`; the LMPC system's outputs
     (``planner.com_ref``, ``planner.status``, ``planner.shares``) are for the caller to
     connect. ``config``: default ``scenario.planner_config()``, whose LMPC period is
-    ``scenario.mpc_period_s`` and whose rest speed is ``scenario.rest_speed_mps``.
+    ``scenario.mpc_period_s`` and whose stop speed is ``scenario.stop_speed_mps``.
     """
     config = config or scenario.planner_config()
     planner = ReducedModelPlanner(scene.robot, config)

@@ -19,6 +19,7 @@ def test_defaults_are_the_papers():
     assert s.control_period_s == 0.005 and s.mpc_period_s == 0.015
     assert s.plant.time_step_s == 0.001 and s.plant.discrete_contact_approximation == "sap"
     assert s.rest_speed_mps == 0.01
+    assert s.stop_speed_mps == 0.03  # fallctl's stop, not the paper's 1 cm/s
     assert s.lmpc_config().N == 15 and s.lmpc_config().T == 0.015
 
 
@@ -54,10 +55,10 @@ def test_every_stage_is_set_from_yaml():
     assert s.wbqp.w_gain == 1.0 and s.fdqp.momentum_pair == ("rh", "lh")
 
 
-def test_periods_and_rest_speed_have_one_source():
+def test_periods_and_stop_speed_have_one_source():
     s = load_scenario(
-        text="mpc_period_s: 0.03\nrest_speed_mps: 0.02\nplant: {time_step_s: 0.0005}\n"
-        "control_period_s: 0.004\n"
+        text="mpc_period_s: 0.03\nstop_speed_mps: 0.02\nplant: {time_step_s: 0.0005}\n"
+        "control_period_s: 0.004\nrest_speed_mps: 0.005\n"
     )
     assert s.lmpc_config().T == 0.03 and s.planner_config().lmpc.T == 0.03
     assert s.wbqp_config().servo_dt == 0.0005
@@ -71,7 +72,7 @@ def test_periods_and_rest_speed_have_one_source():
 def test_the_diagram_passes_the_scenario_values_down():
     from fallctl.diagrams.wall_fall import MakeFallDiagram
 
-    s = load_scenario(text="mpc_period_s: 0.03\nrest_speed_mps: 0.02\nlmpc: {N: 12}\n")
+    s = load_scenario(text="mpc_period_s: 0.03\nstop_speed_mps: 0.02\nlmpc: {N: 12}\n")
     fall = MakeFallDiagram(s, "adaptive-mpc")
     planner, wbc = fall.extras["planner"], fall.extras["controller"]
     assert planner.config.lmpc.T == 0.03 and planner.config.lmpc.N == 12
@@ -103,6 +104,7 @@ POSITIVE = [
     "control_period_s",
     "mpc_period_s",
     "rest_speed_mps",
+    "stop_speed_mps",
     "plant.time_step_s",
     "contact.mu",
     "contact.point_stiffness_N_per_m",

@@ -13,7 +13,7 @@ from fallctl.config.rules import check_scenario
 from fallctl.maths.controller import ControllerConfig
 from fallctl.maths.fdqp.distribution import FdqpConfig
 from fallctl.maths.lmpc.config import LmpcConfig
-from fallctl.maths.lmpc.recombine import PAPER_REST_SPEED_MPS
+from fallctl.maths.lmpc.recombine import PAPER_REST_SPEED_MPS, STOP_SPEED_MPS
 from fallctl.maths.planner import PlannerConfig
 from fallctl.maths.wbqp.qp import WbqpConfig
 
@@ -130,8 +130,15 @@ class Scenario:
         Period [s] of the planner, and the LMPC's sampling period T (paper: T = 15 ms):
         the one source of ``LmpcConfig.T``.
     rest_speed_mps : float
-        CoM speed [m/s] below which the robot is at rest (paper: 1 cm/s): the one source
-        of the planner's and the controller's ``v_stop`` and of the summaries' rest time.
+        CoM speed [m/s] below which the robot is at rest (paper: 1 cm/s): the summaries'
+        rest time (below it from then to the end of the run).
+    stop_speed_mps : float
+        CoM speed [m/s] at which the adaptive phase ends and the stiff REST posture takes
+        over (the stopping criterion of section VI): the one source of the planner's and
+        the controller's ``v_stop``. 3 cm/s by default, where the paper stops at 1 cm/s
+        (``stop_speed_mps: 0.01`` is the paper's): after the momentum is absorbed the
+        compliant robot can sag at 1-5 cm/s and never reach 1 cm/s
+        (:data:`~fallctl.maths.lmpc.recombine.STOP_SPEED_MPS`).
     push, wall, contact, plant, pd
         The push, the wall, the contact parameters, the MultibodyPlant (its
         ``time_step_s`` [s] is also the servo period, the source of
@@ -151,6 +158,7 @@ class Scenario:
     control_period_s: float = 0.005
     mpc_period_s: float = 0.015
     rest_speed_mps: float = PAPER_REST_SPEED_MPS
+    stop_speed_mps: float = STOP_SPEED_MPS
     push: PushConfig = field(default_factory=PushConfig)
     wall: WallConfig = field(default_factory=WallConfig)
     contact: ContactConfig = field(default_factory=ContactConfig)
@@ -175,7 +183,7 @@ class Scenario:
     def planner_config(self) -> PlannerConfig:
         """The planning chain's settings, holding this scenario's FDQP and LMPC settings."""
         return dataclasses.replace(
-            self.planner, fdqp=self.fdqp, lmpc=self.lmpc_config(), v_stop=self.rest_speed_mps
+            self.planner, fdqp=self.fdqp, lmpc=self.lmpc_config(), v_stop=self.stop_speed_mps
         )
 
     def controller_config(self) -> ControllerConfig:
@@ -186,7 +194,7 @@ class Scenario:
         return dataclasses.replace(
             self.controller,
             wbqp=self.wbqp_config(),
-            v_stop=self.rest_speed_mps,
+            v_stop=self.stop_speed_mps,
             angular_momentum=self.planner.angular_momentum,
         )
 

@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from fallctl.maths.lmpc.recombine import PAPER_REST_SPEED_MPS, com_stopped
+from fallctl.maths.lmpc.recombine import STOP_SPEED_MPS, com_stopped
 from fallctl.maths.wbqp.qp import Tasks, WbqpConfig, WbqpResult
 from fallctl.maths.wbqp.servo_bound import fixed_gain_scale
 
@@ -71,8 +71,8 @@ class ControllerConfig:
     ``w_gain``: gain minimisation;
     ``fallback_stiffness_s`` [1/rad] and ``fallback_damping_s`` [s/rad]: the compliant
     gains K = tau_max * fallback_stiffness_s, B = tau_max * fallback_damping_s used when a
-    QP fails with no earlier adaptive command to hold; ``v_stop`` [m/s]: the rest speed
-    of the planner-free variant. ``angular_momentum``: the centroidal angular-momentum
+    QP fails with no earlier adaptive command to hold; ``v_stop`` [m/s]: the stop speed
+    of the planner-free variant (``Scenario.stop_speed_mps``). ``angular_momentum``: the centroidal angular-momentum
     task (damp L about the CoM, L_ref = 0; gain and weight in `WbqpConfig`) in the phases
     that have the CoM task (TRACK, REST); derived from ``planner.angular_momentum``.
     """
@@ -88,7 +88,7 @@ class ControllerConfig:
     w_gain: float = 1.0
     fallback_stiffness_s: float = 1.0
     fallback_damping_s: float = 0.2
-    v_stop: float = PAPER_REST_SPEED_MPS
+    v_stop: float = STOP_SPEED_MPS
     wbqp: WbqpConfig = field(default_factory=WbqpConfig)
     angular_momentum: bool = False
 

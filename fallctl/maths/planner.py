@@ -28,7 +28,7 @@ from fallctl.maths.contact_point import (
 from fallctl.maths.fdqp.distribution import FdqpConfig, ForceDistribution, ForceDistributionQP
 from fallctl.maths.lmpc.limb import LimbProblem, LimbResult, LmpcConfig
 from fallctl.maths.lmpc.multi import LimbMpcSet
-from fallctl.maths.lmpc.recombine import PAPER_REST_SPEED_MPS, CoMTrajectory, recombine
+from fallctl.maths.lmpc.recombine import STOP_SPEED_MPS, CoMTrajectory, recombine
 from fallctl.maths.polytope.batch import limb_force_maps
 from fallctl.maths.polytope.force_map import DEFAULT_MAX_CONDITION, LimbForceMap, limb_force_map
 from fallctl.maths.polytope.limb import LimbPolytope, limb_polytope
@@ -59,7 +59,7 @@ class PlannerConfig:
     "hrep"); with OSQP's inexact whole-body QP the tie-break had moved the paper's time to
     rest from 0.857 to 0.969 s, hence the earlier "vertex" default.
     ``lmpc_mode``: "sequential", "threads" or "stacked"; ``v_stop`` [m/s]: the stopping
-    criterion (paper: 1 cm/s).
+    criterion (paper: 1 cm/s; fallctl: 3 cm/s, ``Scenario.stop_speed_mps``).
     ``angular_momentum`` (default false, the paper's method): fallctl's extension beyond
     the paper (which ignores Euler's equation, sec. V), one switch for the whole chain:
     the FDQP's shares get zero net moment about the CoM (gravity) and brake the measured L
@@ -94,7 +94,7 @@ class PlannerConfig:
     fdqp_form: str = "hrep"
     lmpc: LmpcConfig = field(default_factory=LmpcConfig)
     lmpc_mode: str = "sequential"
-    v_stop: float = PAPER_REST_SPEED_MPS
+    v_stop: float = STOP_SPEED_MPS
     angular_momentum: bool = False
     contact_point: str = "nominal"
     contact_band_m: float = DEFAULT_CONTACT_BAND_M

@@ -18,6 +18,7 @@ from fallctl.model.world import GRAVITY_W
 
 __all__ = [
     "PAPER_REST_SPEED_MPS",
+    "STOP_SPEED_MPS",
     "CoMTrajectory",
     "com_stopped",
     "predicted_angular_momentum",
@@ -25,9 +26,20 @@ __all__ = [
     "recombine_positions",
 ]
 
-# The stopping criterion of section VI: the robot is at rest below 1 cm/s of CoM speed.
-# Scenario.rest_speed_mps takes it as its default and passes it to every stage.
+# The paper's rest (section VI): the robot is at rest below 1 cm/s of CoM speed, and its
+# stopping criterion fires there. Scenario.rest_speed_mps takes it as its default: the
+# summaries' rest time.
 PAPER_REST_SPEED_MPS = 0.01
+# fallctl's stopping criterion (Scenario.stop_speed_mps, the planner's and the
+# controller's v_stop): 3 cm/s. In TRACK the joints are springs about the impact posture
+# with gains the whole-body QP keeps low, and once the fall's momentum is absorbed the
+# robot can sag along the wall at 1-5 cm/s for seconds: 10 of the 40 failed falls of 200
+# randomised wall falls (campaigns/wall_mc.yaml, adaptive-mpc) never fell below 1 cm/s
+# within 3 s, without a strike. Stopping at 2 cm/s brought 8 of those 10 to rest (below
+# 1 cm/s to the end of the run), at 3 cm/s all 10; the stiff REST posture took the CoM
+# below 1 cm/s within 0.1 s of the stop in 12 of 14 falls, with at most 4.4 cm/s after
+# it and the same peak torques. 3 cm/s of the HRP-4 class's 39 kg is 1.2 N s of momentum.
+STOP_SPEED_MPS = 0.03
 
 
 @dataclass(frozen=True)
