@@ -12,6 +12,7 @@ import dataclasses
 import math
 
 from fallctl.errors import ScenarioError
+from fallctl.model.spec import LIMB_NAMES
 
 # Stage-config fields that the Scenario fills in from its one source of each value
 # (dotted key of the copy -> dotted key of the source). Setting a copy is an error.
@@ -165,6 +166,21 @@ def check_derived_untouched(scenario) -> None:
             _fail(scenario, f"{key} is derived from {source}: set {source} instead")
 
 
+def check_compliant_limbs(scenario) -> None:
+    """``controller.compliant_limbs`` names limbs, each once."""
+    limbs = scenario.controller.compliant_limbs
+    for limb in limbs:
+        if limb not in LIMB_NAMES:
+            _fail(
+                scenario,
+                f"controller.compliant_limbs: unknown limb {limb!r} (one of "
+                + ", ".join(LIMB_NAMES)
+                + ")",
+            )
+    if len(set(limbs)) != len(limbs):
+        _fail(scenario, f"controller.compliant_limbs = {list(limbs)} names a limb twice")
+
+
 RULES = (
     check_finite,
     check_signs,
@@ -173,6 +189,7 @@ RULES = (
     check_periods,
     check_plant,
     check_derived_untouched,
+    check_compliant_limbs,
 )
 
 

@@ -35,6 +35,7 @@ import numpy as np
 from fallctl.maths.lmpc.recombine import STOP_SPEED_MPS, com_stopped
 from fallctl.maths.wbqp.qp import Tasks, WbqpConfig, WbqpResult
 from fallctl.maths.wbqp.servo_bound import fixed_gain_scale
+from fallctl.model.spec import LIMB_NAMES
 
 PRE, IMPACT, TRACK, REST = 0, 1, 2, 3
 PHASES = ("pre", "impact", "track", "rest")
@@ -72,9 +73,15 @@ class ControllerConfig:
     ``fallback_stiffness_s`` [1/rad] and ``fallback_damping_s`` [s/rad]: the compliant
     gains K = tau_max * fallback_stiffness_s, B = tau_max * fallback_damping_s used when a
     QP fails with no earlier adaptive command to hold; ``v_stop`` [m/s]: the stop speed
-    of the planner-free variant (``Scenario.stop_speed_mps``). ``angular_momentum``: the centroidal angular-momentum
-    task (damp L about the CoM, L_ref = 0; gain and weight in `WbqpConfig`) in the phases
+    of the planner-free variant (``Scenario.stop_speed_mps``). ``angular_momentum``: the
+    centroidal angular-momentum task (damp L about the CoM, L_ref = 0; gain and weight in
+    `WbqpConfig`) in the phases
     that have the CoM task (TRACK, REST); derived from ``planner.angular_momentum``.
+    ``compliant_limbs``: the limbs whose joints follow eq. 1's PD law with K and B as
+    variables in the adaptive phases (the set S); every other joint, the trunk's always,
+    is torque controlled there (the QP's torque, held for the control period). The paper
+    makes all four limbs compliant (the default). fallctl's option for a robot with joint
+    torque control: ``[lf, rf]`` leaves the arms torque controlled.
     """
 
     w_posture_pre: float = 1.0
@@ -91,6 +98,7 @@ class ControllerConfig:
     v_stop: float = STOP_SPEED_MPS
     wbqp: WbqpConfig = field(default_factory=WbqpConfig)
     angular_momentum: bool = False
+    compliant_limbs: tuple[str, ...] = LIMB_NAMES
 
 
 @dataclass(frozen=True)

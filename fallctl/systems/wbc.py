@@ -102,7 +102,7 @@ class WholeBodyController(LeafSystem):
         self._with_planner = with_planner
         n = self._n = len(robot.joint_names)
         groups = [j.group for j in robot.spec.joints]
-        self.compliant = np.array([g in LIMB_NAMES for g in groups])
+        self.compliant = np.array([g in cfg.compliant_limbs for g in groups])
         nv = int(max(robot.v_index)) + 1
         self.qp = WholeBodyQP(
             nv,
