@@ -126,6 +126,28 @@ def test_hand_contact_with_a_plan_tracks(setup):
     assert phase == TRACK and stats[1] == 1.0
 
 
+def test_torque_controlled_arms_command_the_qp_torque(setup):
+    """controller.compliant_limbs = feet: in TRACK the arms get K = B = 0 and the QP's
+    torque as feed-forward, within the limits; the legs still follow eq. 1's PD law."""
+    robot, snap, _, _, _, _ = setup
+    config = ControllerConfig(compliant_limbs=("lf", "rf"))
+    wbc, context = controller(setup, with_planner=True, config=config)
+    groups = np.array([j.group for j in robot.spec.joints])
+    arms, legs = np.isin(groups, ["lh", "rh"]), np.isin(groups, ["lf", "rf"])
+    np.testing.assert_array_equal(wbc.compliant, legs)
+    fix(wbc, context, robot, snap, touch=ALL_LIMBS, launched=True, has_plan=True)
+    tick(wbc, context)
+    phase, command, K, B, tau_qp, stats = outputs(wbc, context)
+    assert phase == TRACK and stats[1] == 1.0
+    assert np.all(command.K[arms] == 0.0) and np.all(command.B[arms] == 0.0)
+    np.testing.assert_array_equal(command.tau_ff[arms], tau_qp[arms])
+    assert np.all(np.abs(tau_qp) <= robot.tau_max * (1 + 1e-9))
+    assert np.any(np.abs(tau_qp[arms]) > 1e-3 * robot.tau_max[arms])  # the arms do work
+    q, v = robot.joint_positions(snap.q), robot.joint_velocities(snap.v)
+    pd_law = command.K * (command.q_ref - q) - command.B * v
+    np.testing.assert_allclose(pd_law[legs], tau_qp[legs], atol=1e-9 * robot.tau_max.max())
+
+
 def test_without_planner_rest_starts_on_the_com_speed(setup):
     robot, snap, _, _, _, (K0, _) = setup
     wbc, context = controller(setup, with_planner=False)
