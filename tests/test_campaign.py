@@ -16,7 +16,7 @@ import pytest
 import yaml
 
 from fallctl.app.campaign import is_success, run_campaign
-from fallctl.app.campaign_report import severity_table
+from fallctl.app.campaign_report import SIDEWAYS_SPEED, severity_table
 from fallctl.app.campaign_spec import parse_campaign_spec
 from fallctl.app.cli import main
 from fallctl.app.results import append_rows, finished_pairs, part_files, read_rows
@@ -247,6 +247,19 @@ def test_severity_table_reads_every_arm_against_the_planning_arms_distance():
     for cells in by.values():
         assert sum(int(c.split(" / ")[1]) for c in cells if c != "-") == 5
     assert severity_table([r for r in rows if r["controller"] == "pd"]) is None
+
+
+def test_sideways_speed_table_bands_in_metres_per_second():
+    rows = [
+        {"sample": f"s{i}", "controller": "adaptive-mpc", "status": "ok", "success": ok}
+        | {"first_plan_sideways_speed_mps": v}
+        for i, (v, ok) in enumerate([(0.05, True), (0.15, True), (0.25, False), (0.6, False)])
+    ]
+    header, table = severity_table(rows, SIDEWAYS_SPEED)
+    assert header[1:] == ["0-0.1 m/s", "0.1-0.2 m/s", "0.2-0.3 m/s", ">= 0.3 m/s"] + [
+        "no sideways speed"
+    ]
+    assert table == [["adaptive-mpc", "1 / 1", "1 / 1", "0 / 1", "0 / 1", "-"]]
 
 
 # --- campaigns on Ray -------------------------------------------------------------------

@@ -66,6 +66,9 @@ def test_braking_distance_agrees_with_the_logged_plan_and_state(mpc_fall):
     speed = np.linalg.norm(v[int(np.searchsorted(tv, t_plan - 1e-9))])
     assert s["first_plan_com_speed_mps"] == pytest.approx(speed, rel=1e-9)
     assert s["braking_distance_m"] == pytest.approx(speed / (2 * status[i, 3]), rel=1e-9)
+    # The paper's wall is not yawed: its horizontal tangent is the world's y axis.
+    vy = v[int(np.searchsorted(tv, t_plan - 1e-9)), 1]
+    assert s["first_plan_sideways_speed_mps"] == pytest.approx(abs(vy), rel=1e-9, abs=1e-12)
     tc, com = mpc_fall.logs["com_position"]
     j = int(np.searchsorted(tc, t_plan - 1e-9))
     travel = np.linalg.norm(com[np.searchsorted(tc, s["stop_time_s"])] - com[j])

@@ -16,6 +16,7 @@ from fallctl.errors import ScenarioError
 from fallctl.maths.fdqp.config import FdqpConfig
 from fallctl.maths.lmpc.config import LmpcConfig
 from fallctl.maths.lmpc.limb import LimbMpc, LimbProblem
+from fallctl.maths.lmpc.recombine import PAPER_REST_SPEED_MPS
 from fallctl.maths.planner import PlannerConfig, ReducedModelPlanner, nearest_surfaces
 from fallctl.model.spec import LIMB_NAMES
 from fallctl.model.world import GRAVITY_W as GRAVITY
@@ -30,7 +31,7 @@ def replanned_states(wall_impact, planner, n_max=40):
     planner.polytopes(snap, LIMB_NAMES, nearest_surfaces(snap, surfaces), 0.7, step0)
     s, sdot, T, M = snap.com.copy(), snap.com_velocity.copy(), planner.config.lmpc.T, planner.mass
     out = []
-    while len(out) < n_max and np.linalg.norm(sdot) >= planner.config.v_stop:
+    while len(out) < n_max and np.linalg.norm(sdot) >= PAPER_REST_SPEED_MPS:
         state = dataclasses.replace(snap, com=s, com_velocity=sdot)
         step = planner.new_step(state, LIMB_NAMES)
         step.polytopes, step.force_maps = step0.polytopes, step0.force_maps

@@ -6,7 +6,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from fallctl.maths.planner import ReducedModelPlanner, nearest_surfaces
+from fallctl.maths.planner import ReducedModelPlanner, nearest_surfaces, sideways_speed
 from fallctl.model.spec import LIMB_NAMES
 from fallctl.model.world import GRAVITY_W as GRAVITY
 
@@ -59,3 +59,18 @@ def test_parallel_and_sequential_paths_agree(wall_impact):
     for fa, fb in zip(a[2], b[2], strict=True):
         for c in fa:
             np.testing.assert_allclose(fa[c], fb[c], atol=1e-6)
+
+
+def test_sideways_speed_is_along_the_walls_horizontal_tangent():
+    """|sdot0 . t| with t the wall's horizontal tangent: a velocity along the normal or
+    vertical has none, one along the tangent all of it, whatever the wall's tilt and yaw;
+    the floor has no sideways direction."""
+    for yaw, tilt in [(0.0, 0.0), (0.3, 0.0), (-0.2, 0.35)]:
+        n = np.array([-np.cos(tilt) * np.cos(yaw), -np.cos(tilt) * np.sin(yaw), np.sin(tilt)])
+        t = np.array([-np.sin(yaw), np.cos(yaw), 0.0])
+        assert abs(n @ t) < 1e-12
+        assert sideways_speed(2.0 * n, n) == pytest.approx(0.0, abs=1e-12)
+        assert sideways_speed([0.0, 0.0, -1.5], n) == pytest.approx(0.0, abs=1e-12)
+        assert sideways_speed(0.4 * t + 1.7 * n, n) == pytest.approx(0.4, rel=1e-12)
+        assert sideways_speed(-0.4 * t, n) == pytest.approx(0.4, rel=1e-12)
+    assert sideways_speed([0.3, 0.2, 0.0], [0.0, 0.0, 1.0]) is None

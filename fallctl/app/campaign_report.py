@@ -13,6 +13,7 @@ interval is Newcombe's for paired proportions (:func:`fallctl.app.stats.paired_d
 from __future__ import annotations
 
 import itertools
+from dataclasses import dataclass
 from pathlib import Path
 
 from fallctl.app.campaign_plots import plot_ecdfs, plot_outcome_maps
@@ -97,37 +98,81 @@ def paired_table(rows: list[dict]) -> tuple[list[str], list[list[str]]]:
     return header, table
 
 
-# Bands of the braking distance [m] (runs.FIRST_PLAN_COLUMNS): on the 200 falls of
-# campaigns/wall_mc.yaml adaptive-mpc succeeded on 80 of the 85 under 2 cm, 3 of the 18
-# from 6 cm on.
-BRAKING_BANDS_M = (0.0, 0.02, 0.03, 0.04, 0.06, float("inf"))
+@dataclass(frozen=True)
+class Severity:
+    """A per-sample severity column of the planning arms (runs.FIRST_PLAN_COLUMNS), banded.
+
+    ``bands`` are the band edges in the column's unit (SI), ``scale`` and ``unit`` how the
+    header prints them, ``title`` and ``text`` the report's heading and explanation.
+    """
+
+    column: str
+    name: str
+    bands: tuple[float, ...]
+    scale: float
+    unit: str
+    text: str
+
+    @property
+    def title(self) -> str:
+        """The report's heading."""
+        return f"Success by {self.name}"
 
 
-def sample_braking_distances(rows: list[dict]) -> dict[str, float | None]:
-    """Per sample, the braking distance [m] of its first run that planned (in arm order)."""
+# On the 200 falls of campaigns/wall_mc.yaml adaptive-mpc succeeded on 80 of the 85
+# under 2 cm of braking distance, 3 of the 18 from 6 cm on.
+BRAKING_DISTANCE = Severity(
+    "braking_distance_m",
+    "braking distance",
+    (0.0, 0.02, 0.03, 0.04, 0.06, float("inf")),
+    100.0,
+    "cm",
+    "Successes / runs per band of the sample's braking distance: the CoM travel to stop "
+    "under the largest braking force of eq. 23 at the first plan, |sdot0| / (2 k), the "
+    "reduced model's own measure of how hard the fall is to stop.",
+)
+# The falls where adaptive-mpc collapsed had 0.2-0.55 m/s of sideways speed at impact.
+SIDEWAYS_SPEED = Severity(
+    "first_plan_sideways_speed_mps",
+    "sideways speed",
+    (0.0, 0.1, 0.2, 0.3, float("inf")),
+    1.0,
+    "m/s",
+    "Successes / runs per band of the sample's CoM speed along the wall at the first "
+    "plan (its horizontal tangent), which no normal force brakes: only friction does, "
+    "while the robot must also stop rolling about its feet.",
+)
+SEVERITIES = (BRAKING_DISTANCE, SIDEWAYS_SPEED)
+
+
+def sample_severities(rows: list[dict], column: str) -> dict[str, float | None]:
+    """Per sample, ``column`` of its first run that has it (in arm order)."""
     out: dict[str, float | None] = {}
     for r in rows:
-        if r.get("braking_distance_m") is not None and out.get(r["sample"]) is None:
-            out[r["sample"]] = r["braking_distance_m"]
+        if r.get(column) is not None and out.get(r["sample"]) is None:
+            out[r["sample"]] = r[column]
     return out
 
 
-def severity_table(rows: list[dict]) -> tuple[list[str], list[list[str]]] | None:
-    """Successes / runs of every controller per band of the sample's braking distance.
+def severity_table(
+    rows: list[dict], measure: Severity = BRAKING_DISTANCE
+) -> tuple[list[str], list[list[str]]] | None:
+    """Successes / runs of every controller per band of the sample's severity ``measure``.
 
-    The distance is the reduced model's (|sdot0| / (2 k) at the first plan of the
-    sample's planning arm), so every controller is read against the same severity of the
-    same fall. None when no arm planned.
+    The measure is the planning arm's (e.g. the braking distance |sdot0| / (2 k) at its
+    first plan), so every controller is read against the same severity of the same fall.
+    None when no arm has it.
     """
-    distance = sample_braking_distances(rows)
+    distance = sample_severities(rows, measure.column)
     if not distance:
         return None
-    bands = list(itertools.pairwise(BRAKING_BANDS_M))
+    bands = list(itertools.pairwise(measure.bands))
+    s, unit = measure.scale, measure.unit
     names = [
-        f"{100 * lo:g}-{100 * hi:g} cm" if hi < float("inf") else f">= {100 * lo:g} cm"
+        f"{s * lo:g}-{s * hi:g} {unit}" if hi < float("inf") else f">= {s * lo:g} {unit}"
         for lo, hi in bands
     ]
-    header = ["controller", *names, "no braking distance"]
+    header = ["controller", *names, f"no {measure.name}"]
     table = []
     for c in ordered(rows, "controller"):
         ran = [
@@ -193,15 +238,12 @@ def _vary_items(spec: CampaignSpec) -> list[str]:
 
 
 def _severity_blocks(rows: list[dict]) -> list[tuple]:
-    table = severity_table(rows)
-    if table is None:
-        return []
-    text = (
-        "Successes / runs per band of the sample's braking distance: the CoM travel to "
-        "stop under the largest braking force of eq. 23 at the first plan, |sdot0| / (2 k), "
-        "the reduced model's own measure of how hard the fall is to stop."
-    )
-    return [("h2", "Success by braking distance"), ("p", text), ("table", *table)]
+    blocks = []
+    for measure in SEVERITIES:
+        table = severity_table(rows, measure)
+        if table is not None:
+            blocks += [("h2", measure.title), ("p", measure.text), ("table", *table)]
+    return blocks
 
 
 def report_blocks(
@@ -258,7 +300,9 @@ __all__ = [
     "paired_differences",
     "paired_table",
     "report_blocks",
-    "sample_braking_distances",
+    "SEVERITIES",
+    "Severity",
+    "sample_severities",
     "severity_table",
     "success_rates",
     "success_table",

@@ -109,7 +109,12 @@ DEADLINE_COLUMNS = (
 # The reduced model's own view of the fall at its first plan (adaptive-mpc only): the
 # FDQP's braking rate k, the CoM speed and the braking distance |sdot0| / (2 k), a
 # severity measure to read a campaign's outcomes against (fallctl.maths.planner).
-FIRST_PLAN_COLUMNS = ("first_plan_k_per_s", "first_plan_com_speed_mps", "braking_distance_m")
+FIRST_PLAN_COLUMNS = (
+    "first_plan_k_per_s",
+    "first_plan_com_speed_mps",
+    "braking_distance_m",
+    "first_plan_sideways_speed_mps",
+)
 
 
 def exception_message(exc: BaseException) -> str:

@@ -129,6 +129,7 @@ class PlanStep:
     success: bool = False
     reason: str = ""
     timings: dict[str, float] = field(default_factory=dict)
+    surfaces: dict[str, Surface] = field(default_factory=dict)
 
 
 class ReducedModelPlanner:
@@ -184,6 +185,7 @@ class ReducedModelPlanner:
     ) -> None:
         """Fill ``step`` with the limbs' force maps and polytopes; errors per limb."""
         t0 = time.perf_counter()
+        step.surfaces = {c: surfaces[c] for c in limbs}
         # The limbs' force maps in one stacked computation (eq. 9, polytope.batch), then
         # each limb's polytope; the same maps as limb_polytope's, to rounding.
         terms = {}
@@ -342,6 +344,25 @@ def braking_distance(sdot0, k: float) -> float | None:
     """
     speed = float(np.linalg.norm(sdot0))
     return speed / (2.0 * k) if k > 0.0 else None
+
+
+def sideways_speed(sdot0, normal) -> float | None:
+    """CoM speed [m/s] along a surface's horizontal tangent, |sdot0 . t|, t = n x e_z / |n x e_z|.
+
+    For a wall (normal ``n`` (3,) toward the robot) the sideways part of the fall, which
+    no normal force brakes: only friction at the hands and the feet does, and a robot on
+    one foot must also stop rolling about it. A severity measure beside
+    :func:`braking_distance` (fallctl's; the paper's fall has none): on the 200 falls of
+    campaigns/wall_mc.yaml (seed 1) the CoM velocity at impact had a sideways part of
+    0.2-0.55 m/s in the falls where adaptive-mpc collapsed onto the floor, against
+    0.14 m/s at most where it came to rest. None for a horizontal surface (the floor).
+    """
+    n = np.asarray(normal, float)
+    t = np.cross(n, [0.0, 0.0, 1.0])
+    length = float(np.linalg.norm(t))
+    if length < 1e-6:
+        return None
+    return abs(float(np.dot(sdot0, t))) / length
 
 
 def deadline_stats(step_times_s: np.ndarray, period_s: float) -> dict:

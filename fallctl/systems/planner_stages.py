@@ -23,6 +23,7 @@ from fallctl.maths.planner import (
     braking_distance,
     deadline_stats,
     nearest_surfaces,
+    sideways_speed,
 )
 from fallctl.model.spec import LIMB_NAMES
 
@@ -112,7 +113,8 @@ class PlannerState:
     step_times: tuple = ()
     n_overruns: int = 0
     n_overrun_holds: int = 0
-    first_plan: tuple | None = None  # (k [1/s], CoM velocity sdot0 [m/s]) of the first plan
+    # (k [1/s], CoM velocity sdot0 [m/s], the wall's normal or None) of the first plan
+    first_plan: tuple | None = None
 
     def __deepcopy__(self, memo):
         # Drake clones an abstract state with copy.deepcopy before every update (405
@@ -197,12 +199,18 @@ class LmpcSystem(LeafSystem):
         return out
 
     def first_plan_summary(self, context) -> dict:
-        """K [1/s], CoM speed [m/s] and braking distance [m] (eq. 23) at the first plan."""
+        """K, CoM speed, braking distance (eq. 23) and sideways speed at the first plan.
+
+        [1/s], [m/s], [m], [m/s]; the sideways speed is along the wall
+        (:func:`~fallctl.maths.planner.sideways_speed`), None without a wall.
+        """
         first = self.planner_state(context).first_plan
         if first is None:
             return {}
-        k, sdot0 = first
+        k, sdot0, wall_normal = first
+        sideways = None if wall_normal is None else sideways_speed(sdot0, wall_normal)
         return {
+            "first_plan_sideways_speed_mps": sideways,
             "first_plan_k_per_s": float(k),
             "first_plan_com_speed_mps": float(np.linalg.norm(sdot0)),
             "braking_distance_m": braking_distance(sdot0, k),
@@ -251,7 +259,7 @@ class LmpcSystem(LeafSystem):
             new.n_plans += 1
             if new.t_first_plan is None:
                 new.t_first_plan = t
-                new.first_plan = (new.k, snap.com_velocity.copy())
+                new.first_plan = (new.k, snap.com_velocity.copy(), _wall_normal(step))
         elif step.success:
             new.n_overrun_holds += 1
         else:
@@ -282,3 +290,11 @@ class LmpcSystem(LeafSystem):
 
     def _calc_times(self, context, output):
         output.SetFromVector(self.planner_state(context).times)
+
+
+def _wall_normal(step) -> np.ndarray | None:
+    """The normal of the first non-horizontal surface a limb of ``step`` plans against."""
+    for surface in step.surfaces.values():
+        if abs(float(surface.n[2])) < 1.0 - 1e-6:
+            return surface.n
+    return None
