@@ -131,7 +131,8 @@ BRAKING_DISTANCE = Severity(
     "under the largest braking force of eq. 23 at the first plan, |sdot0| / (2 k), the "
     "reduced model's own measure of how hard the fall is to stop.",
 )
-# The falls where adaptive-mpc collapsed had 0.2-0.55 m/s of sideways speed at impact.
+# On the 200 falls of campaigns/wall_mc.yaml adaptive-mpc succeeded on 76 of the 80
+# under 0.1 m/s of sideways speed, 5 of the 24 from 0.3 m/s on.
 SIDEWAYS_SPEED = Severity(
     "first_plan_sideways_speed_mps",
     "sideways speed",

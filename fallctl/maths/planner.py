@@ -353,9 +353,10 @@ def sideways_speed(sdot0, normal) -> float | None:
     no normal force brakes: only friction at the hands and the feet does, and a robot on
     one foot must also stop rolling about it. A severity measure beside
     :func:`braking_distance` (fallctl's; the paper's fall has none): on the 200 falls of
-    campaigns/wall_mc.yaml (seed 1) the CoM velocity at impact had a sideways part of
-    0.2-0.55 m/s in the falls where adaptive-mpc collapsed onto the floor, against
-    0.14 m/s at most where it came to rest. None for a horizontal surface (the floor).
+    campaigns/wall_mc.yaml (seed 1) adaptive-mpc came to rest without a trunk or head
+    strike in 167 of the 176 falls under 0.3 m/s and in 5 of the 24 above; 23 of its 27
+    strikes came from 0.2 m/s on (median 0.40 m/s where it failed, 0.11 where it held).
+    None for a horizontal surface (the floor).
     """
     n = np.asarray(normal, float)
     t = np.cross(n, [0.0, 0.0, 1.0])
