@@ -80,8 +80,14 @@ class ControllerConfig:
     ``compliant_limbs``: the limbs whose joints follow eq. 1's PD law with K and B as
     variables in the adaptive phases (the set S); every other joint, the trunk's always,
     is torque controlled there (the QP's torque, held for the control period). The paper
-    makes all four limbs compliant (the default). fallctl's option for a robot with joint
-    torque control: ``[lf, rf]`` leaves the arms torque controlled.
+    makes all four limbs compliant (the default: the HRP-4's servos are position
+    controlled, and the PD law can only pull a joint back toward q_impact or resist its
+    motion). fallctl's option for a robot with joint torque control: ``[lf, rf]`` leaves
+    the arms torque controlled. On the 200 falls of campaigns/torque_arms.yaml (adaptive-
+    mpc) it took the rests without a trunk or head strike from 172 to 184 (16 gained, 4
+    lost) and the strikes from 27 to 16, mostly falls going sideways along the wall (at
+    0.3 m/s and more, 15 of 24 against 5), with 195 against 197 falls within the torque
+    limits (largest 1.11, a wrist as REST starts).
     """
 
     w_posture_pre: float = 1.0

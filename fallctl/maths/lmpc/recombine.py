@@ -39,6 +39,8 @@ PAPER_REST_SPEED_MPS = 0.01
 # 1 cm/s to the end of the run), at 3 cm/s all 10; the stiff REST posture took the CoM
 # below 1 cm/s within 0.1 s of the stop in 12 of 14 falls, with at most 4.4 cm/s after
 # it and the same peak torques. 3 cm/s of the HRP-4 class's 39 kg is 1.2 N s of momentum.
+# Over the 200 falls: 10 rests gained, 1 lost, success 80 -> 85 %; the paper's fall rests
+# 0.281 s after impact instead of 0.955 s (the momentum gone in the same 0.28 s).
 STOP_SPEED_MPS = 0.03
 
 
