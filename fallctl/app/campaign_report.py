@@ -102,8 +102,9 @@ def paired_table(rows: list[dict]) -> tuple[list[str], list[list[str]]]:
 class Severity:
     """A per-sample severity column of the planning arms (runs.FIRST_PLAN_COLUMNS), banded.
 
-    ``bands`` are the band edges in the column's unit (SI), ``scale`` and ``unit`` how the
-    header prints them, ``title`` and ``text`` the report's heading and explanation.
+    ``name`` names the measure (the report's heading is "Success by <name>"), ``bands``
+    are the band edges in the column's unit (SI), ``scale`` and ``unit`` how the header
+    prints them, ``text`` the report's explanation.
     """
 
     column: str
@@ -119,8 +120,8 @@ class Severity:
         return f"Success by {self.name}"
 
 
-# On the 200 falls of campaigns/wall_mc.yaml adaptive-mpc succeeded on 80 of the 85
-# under 2 cm of braking distance, 3 of the 18 from 6 cm on.
+# On the 200 falls of campaigns/wall_mc.yaml adaptive-mpc succeeded on 83 of the 85
+# under 2 cm of braking distance, 5 of the 18 from 6 cm on.
 BRAKING_DISTANCE = Severity(
     "braking_distance_m",
     "braking distance",

@@ -75,16 +75,16 @@ class ControllerConfig:
     QP fails with no earlier adaptive command to hold; ``v_stop`` [m/s]: the stop speed
     of the planner-free variant (``Scenario.stop_speed_mps``). ``angular_momentum``: the
     centroidal angular-momentum task (damp L about the CoM, L_ref = 0; gain and weight in
-    `WbqpConfig`) in the phases
-    that have the CoM task (TRACK, REST); derived from ``planner.angular_momentum``.
+    `WbqpConfig`) in the phases that have the CoM task (TRACK, REST); derived from
+    ``planner.angular_momentum``.
     ``compliant_limbs``: the limbs whose joints follow eq. 1's PD law with K and B as
     variables in the adaptive phases (the set S); every other joint, the trunk's always,
     is torque controlled there (the QP's torque, held for the control period). The paper
     makes all four limbs compliant (the default: the HRP-4's servos are position
     controlled, and the PD law can only pull a joint back toward q_impact or resist its
     motion). fallctl's option for a robot with joint torque control: ``[lf, rf]`` leaves
-    the arms torque controlled. On the 200 falls of campaigns/torque_arms.yaml (adaptive-
-    mpc) it took the rests without a trunk or head strike from 172 to 184 (16 gained, 4
+    the arms torque controlled. On the 200 falls of campaigns/torque_arms.yaml
+    (adaptive-mpc) it took the rests without a trunk or head strike from 172 to 184 (16 gained, 4
     lost) and the strikes from 27 to 16, mostly falls going sideways along the wall (at
     0.3 m/s and more, 15 of 24 against 5), with 195 against 197 falls within the torque
     limits (largest 1.11, a wrist as REST starts).
