@@ -17,7 +17,7 @@ import yaml
 
 from fallctl.app.campaign import is_success, run_campaign
 from fallctl.app.campaign_report import SIDEWAYS_SPEED, severity_table
-from fallctl.app.campaign_spec import parse_campaign_spec
+from fallctl.app.campaign_spec import load_campaign_spec, parse_campaign_spec
 from fallctl.app.cli import main
 from fallctl.app.results import append_rows, finished_pairs, part_files, read_rows
 from fallctl.app.sampling import draw_samples, inverse_cdf, unit_points
@@ -260,6 +260,18 @@ def test_sideways_speed_table_bands_in_metres_per_second():
         "no sideways speed"
     ]
     assert table == [["adaptive-mpc", "1 / 1", "1 / 1", "0 / 1", "0 / 1", "-"]]
+
+
+@pytest.mark.parametrize(
+    "path", sorted((Path(__file__).parents[1] / "campaigns").glob("*.yaml")), ids=lambda p: p.name
+)
+def test_every_campaign_file_loads_and_its_samples_make_valid_scenarios(path):
+    """Each shipped spec parses (its variants applied to the base, which validates them),
+    and its first samples make scenarios that validate."""
+    spec = load_campaign_spec(path, samples=4)
+    base = spec.base_scenario()
+    for i, values in enumerate(draw_samples(spec)):
+        apply_values(base, values, f"s{i}").validate()
 
 
 # --- campaigns on Ray -------------------------------------------------------------------
