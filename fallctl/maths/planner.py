@@ -337,8 +337,8 @@ def braking_distance(sdot0, k: float) -> float | None:
     = |sdot0| / (2 k). A severity measure from the reduced model itself, at the state of
     the first plan (fallctl's; the paper does not use it): on the 200 falls of
     campaigns/wall_mc.yaml (seed 1) it was 2.0 cm median where adaptive-mpc came to rest
-    without a trunk or head strike and 5.2 cm where it did not; under 3 cm 96 % of the
-    falls ended so, from 4 cm on 44 %.
+    without a trunk or head strike and 5.8 cm where it did not; under 3 cm 121 of 123
+    falls ended so, from 4 cm on 26 of 50.
     ``sdot0`` (3,) [m/s], ``k`` [1/s]; None for k <= 0 (no braking capacity: a ground
     fall's first plan has k = 0), so that tables and JSON carry no infinity.
     """

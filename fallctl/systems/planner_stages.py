@@ -210,10 +210,10 @@ class LmpcSystem(LeafSystem):
         k, sdot0, wall_normal = first
         sideways = None if wall_normal is None else sideways_speed(sdot0, wall_normal)
         return {
-            "first_plan_sideways_speed_mps": sideways,
             "first_plan_k_per_s": float(k),
             "first_plan_com_speed_mps": float(np.linalg.norm(sdot0)),
             "braking_distance_m": braking_distance(sdot0, k),
+            "first_plan_sideways_speed_mps": sideways,
         }
 
     def _update(self, context, state):
