@@ -173,11 +173,14 @@ def _adaptive_summary(extras, context, logs, robot) -> dict:
     s = wbc.state(wbc.GetMyContextFromRoot(context))
     _, stats = logs["qp_stats"]
     # Each logged sample holds the tick before it; the first is the initial (0, 1, 0, 0).
-    ticked = stats[stats[:, 0] > 0] if len(stats) else np.zeros((0, 4))
+    ticked = stats[stats[:, 0] > 0] if len(stats) else np.zeros((0, 5))
     times = ticked[:, 0] if len(ticked) else np.zeros(1)
     # The deadline: a tick (snapshot to command, wall time) longer than the control
     # period would have missed it on the robot; the simulation applies it all the same.
+    # Its CPU time leaves out the waits for a core (a campaign's other runs): a tick late
+    # by the wall clock but not by the CPU clock was preempted, not slow.
     ticks = ticked[:, 3] if len(ticked) else np.zeros(1)
+    cpu_ticks = ticked[:, 4] if len(ticked) else np.zeros(1)
     period = extras["control_period_s"]
     _, gains = logs["gains"]
     n = len(robot.joint_names)
@@ -198,6 +201,9 @@ def _adaptive_summary(extras, context, logs, robot) -> dict:
         "qp_tick_time_p99_ms": float(np.percentile(ticks, 99) * 1e3),
         "qp_tick_time_max_ms": float(ticks.max() * 1e3),
         "qp_ticks_over_period": int(np.count_nonzero(ticks > period)),
+        "qp_tick_cpu_time_p99_ms": float(np.percentile(cpu_ticks, 99) * 1e3),
+        "qp_tick_cpu_time_max_ms": float(cpu_ticks.max() * 1e3),
+        "qp_ticks_over_period_cpu": int(np.count_nonzero(cpu_ticks > period)),
         # What the loop did with a late tick: the simulated clock waits for it, so its
         # command is applied as if on time (a robot would hold the previous command).
         "qp_overrun_action": "applied the late command (simulated)",

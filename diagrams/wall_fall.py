@@ -52,7 +52,10 @@ SIGNALS = {
     "gains": ("N m/rad, N m s/rad", "whole-body QP stiffness K then damping B, table order"),
     "phase": ("1", "controller phase: 0 pre, 1 impact, 2 track, 3 rest"),
     "tau_qp": ("N m", "joint torques of the whole-body QP, table order"),
-    "qp_stats": ("s, 1, m/s^2, s", "QP solve time, success, contact residual, tick time"),
+    "qp_stats": (
+        "s, 1, m/s^2, s, s",
+        "QP solve time, success, contact residual, tick wall time, tick CPU time",
+    ),
     "impact_launched": ("1", "1 once the impact is predicted (planner launched)"),
     "hand_clearance": ("m", "predicted clearance of lh, rh to the surfaces in 15 ms"),
     "com_ref": ("m, m/s, m/s^2", "planner CoM reference s, sdot, sddot"),

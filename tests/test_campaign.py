@@ -16,7 +16,7 @@ import pytest
 import yaml
 
 from fallctl.app.campaign import is_success, run_campaign
-from fallctl.app.campaign_report import SIDEWAYS_SPEED, severity_table
+from fallctl.app.campaign_report import SIDEWAYS_SPEED, deadline_table, severity_table
 from fallctl.app.campaign_spec import load_campaign_spec, parse_campaign_spec
 from fallctl.app.cli import main
 from fallctl.app.results import append_rows, finished_pairs, part_files, read_rows
@@ -260,6 +260,44 @@ def test_sideways_speed_table_bands_in_metres_per_second():
         "no sideways speed"
     ]
     assert table == [["adaptive-mpc", "1 / 1", "1 / 1", "0 / 1", "0 / 1", "-"]]
+
+
+def test_deadline_table_sums_the_runs_by_wall_and_cpu_clock():
+    """Counts are summed over a controller's runs, the largest times are the max; a run
+    without CPU columns (an older result) leaves them out; pd (no planner, no QP) has no
+    line; an errored run does not count."""
+    rows = [
+        {"controller": "pd", "sample": "s0000", "status": "ok"},
+        *(
+            {
+                "controller": "adaptive-mpc",
+                "sample": f"s{i:04d}",
+                "status": "ok",
+                "planner_steps": 20,
+                "planner_steps_over_period": i,
+                "planner_step_time_max_ms": 10.0 + i,
+                "qp_solves": 600,
+                "qp_ticks_over_period": 2 * i,
+                "qp_tick_time_max_ms": 4.0 + i,
+                **(
+                    {}
+                    if i == 2
+                    else {
+                        "planner_steps_over_period_cpu": 0,
+                        "planner_step_cpu_time_max_ms": 9.0 + i / 10,
+                        "qp_ticks_over_period_cpu": i % 2,
+                        "qp_tick_cpu_time_max_ms": 3.0,
+                    }
+                ),
+            }
+            for i in range(3)
+        ),
+        {"controller": "adaptive-mpc", "sample": "s0003", "status": "error", "planner_steps": 99},
+    ]
+    header, table = deadline_table(rows)
+    assert len(header) == 7 and [line[0] for line in table] == ["adaptive-mpc"]
+    assert table[0][1:] == ["60", "3 / 0", "12.0 / 9.1", "1800", "6 / 1", "6.0 / 3.0"]
+    assert deadline_table(rows[:1]) is None
 
 
 @pytest.mark.parametrize(

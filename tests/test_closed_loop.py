@@ -138,6 +138,10 @@ def test_summary_reports_the_controller_figures(mpc_fall):
     over = s["qp_ticks_over_period"]
     assert 0 <= over <= s["qp_solves"]
     assert (over > 0) == (s["qp_tick_time_max_ms"] > 1e3 * s["control_period_s"])
+    # The ticks' CPU time (this thread's) is within their wall time: late by the CPU clock
+    # implies late by the wall clock.
+    assert 0 < s["qp_tick_cpu_time_max_ms"] <= s["qp_tick_time_max_ms"] + 0.05
+    assert s["qp_ticks_over_period_cpu"] <= over
     compliant = [j.name for j in ROBOT.joints if j.group in LIMB_NAMES]
     assert set(s["peak_stiffness_Nm_per_rad"]) == set(compliant)
     assert max(s["peak_damping_Nms_per_rad"].values()) > 0

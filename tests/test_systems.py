@@ -254,6 +254,12 @@ def test_lmpc_times_every_step_and_holds_on_overrun(wall_impact, distribution_st
     assert summary["planner_step_time_p50_ms"] <= summary["planner_step_time_max_ms"]
     over = int(np.sum(np.asarray(state.step_times) > (deadline or MPC_PERIOD_S)))
     assert summary["planner_steps_over_period"] == state.n_overruns == over
+    # One thread's CPU time cannot exceed the wall time it spans (both clocks read within
+    # microseconds of each other), so no step is late by CPU time and not by wall time.
+    cpu, wall = np.asarray(state.step_cpu_times), np.asarray(state.step_times)
+    assert len(cpu) == 4 and np.all(cpu > 0.0) and np.all(cpu <= wall + 5e-5)
+    assert summary["planner_steps_over_period_cpu"] <= summary["planner_steps_over_period"]
+    assert summary["planner_step_cpu_time_max_ms"] == pytest.approx(1e3 * cpu.max())
     if hold:
         assert state.n_overruns == 4 and state.n_plans == 1 and state.n_overrun_holds == 3
         assert state.trajectory is not None and "held" in summary["planner_overrun_action"]

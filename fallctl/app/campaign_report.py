@@ -193,6 +193,56 @@ def severity_table(
     return header, table
 
 
+def _count_and_max(ran: list[dict], count_key: str, max_key: str) -> tuple[str, str]:
+    """(sum of ``count_key``, largest ``max_key`` [ms]) over the runs that have them."""
+    counts = [r[count_key] for r in ran if r.get(count_key) is not None]
+    peaks = [r[max_key] for r in ran if r.get(max_key) is not None]
+    return (str(int(sum(counts))) if counts else "-", f"{max(peaks):.1f}" if peaks else "-")
+
+
+def deadline_table(rows: list[dict]) -> tuple[list[str], list[list[str]]] | None:
+    """The loop's deadlines per controller: planning steps and QP ticks over their period.
+
+    Each count is by the wall clock and by the CPU clock (the planner's or controller's
+    thread): on a machine the campaign's other runs share, a step late by the wall clock
+    only waited for a core. None when no controller has a planner or a QP.
+    """
+    header = ["controller", "planning steps", "over period (wall / CPU)", "largest [ms]"]
+    header += ["QP ticks", "over period (wall / CPU)", "largest [ms]"]
+    table = []
+    for c in ordered(rows, "controller"):
+        ran = [r for r in rows if r["controller"] == c and r.get("status") != "error"]
+        steps = [r["planner_steps"] for r in ran if r.get("planner_steps") is not None]
+        ticks = [r["qp_solves"] for r in ran if r.get("qp_solves") is not None]
+        if not steps and not ticks:
+            continue
+        cells = [c]
+        for n, prefix, unit in (
+            (steps, "planner_steps", "planner_step"),
+            (ticks, "qp_ticks", "qp_tick"),
+        ):
+            wall, wall_max = _count_and_max(ran, f"{prefix}_over_period", f"{unit}_time_max_ms")
+            cpu, cpu_max = _count_and_max(
+                ran, f"{prefix}_over_period_cpu", f"{unit}_cpu_time_max_ms"
+            )
+            cells += [str(int(sum(n))) if n else "-", f"{wall} / {cpu}", f"{wall_max} / {cpu_max}"]
+        table.append(cells)
+    return (header, table) if table else None
+
+
+def _deadline_blocks(rows: list[dict]) -> list[tuple]:
+    table = deadline_table(rows)
+    if table is None:
+        return []
+    text = (
+        "Each planning step and whole-body QP tick times itself (summary.json); a step "
+        "over the planner's period or a tick over the control period would have missed its "
+        "deadline on the robot (the simulation applies it all the same). The CPU time "
+        "leaves out the waits for a core that the campaign's other runs cause."
+    )
+    return [("h2", "Deadlines"), ("p", text), ("table", *table)]
+
+
 def worst_table(worst: list[dict], out_dir: Path) -> tuple[list[str], list[list[str]]]:
     """The worst runs with their scenario files and the command that replays each.
 
@@ -270,6 +320,7 @@ def report_blocks(
         ("h2", "Paired differences of the success rates"),
         ("table", *paired_table(rows)),
         *_severity_blocks(rows),
+        *_deadline_blocks(rows),
         ("h2", f"Worst {len(worst)} runs"),
         ("table", *worst_table(worst, out_dir)),
     ]
@@ -299,6 +350,7 @@ def write_campaign_report(
 
 __all__ = [
     "DEFINITIONS",
+    "deadline_table",
     "paired_differences",
     "paired_table",
     "report_blocks",

@@ -83,7 +83,7 @@ def fall_row(
 
 
 # The loop's own accounting, copied from summary.json so that a campaign shows it per fall:
-# wall times of the planning steps and QP ticks, the steps and ticks over their period
+# wall and CPU times of the planning steps and QP ticks, the steps and ticks over their period
 # (the held plan then), the planner's and the solvers' fallbacks, the real-time factor.
 # Controllers without a planner (or without a QP) have no such keys: the cells stay empty.
 DEADLINE_COLUMNS = (
@@ -95,6 +95,9 @@ DEADLINE_COLUMNS = (
     "qp_tick_time_p99_ms",
     "qp_tick_time_max_ms",
     "qp_ticks_over_period",
+    "qp_tick_cpu_time_p99_ms",
+    "qp_tick_cpu_time_max_ms",
+    "qp_ticks_over_period_cpu",
     "planner_steps",
     "planner_fallbacks",
     "planner_solver_fallbacks",
@@ -102,6 +105,9 @@ DEADLINE_COLUMNS = (
     "planner_step_time_p99_ms",
     "planner_step_time_max_ms",
     "planner_steps_over_period",
+    "planner_step_cpu_time_p99_ms",
+    "planner_step_cpu_time_max_ms",
+    "planner_steps_over_period_cpu",
     "planner_overrun_holds",
 )
 

@@ -366,7 +366,7 @@ def sideways_speed(sdot0, normal) -> float | None:
     return abs(float(np.dot(sdot0, t))) / length
 
 
-def deadline_stats(step_times_s: np.ndarray, period_s: float) -> dict:
+def deadline_stats(step_times_s: np.ndarray, period_s: float, cpu_times_s=None) -> dict:
     """Median, p99 and max [ms] of planning-step wall times, and the steps over the period.
 
     Parameters
@@ -375,10 +375,22 @@ def deadline_stats(step_times_s: np.ndarray, period_s: float) -> dict:
         [s] Wall time of each planning step.
     period_s : float
         [s] The MPC period (the deadline of a step).
+    cpu_times_s : (n,) array, optional
+        [s] The same steps' CPU time (the planner thread's): adds its p99, max and the
+        steps over the period by it. A step over the period by the wall clock but not by
+        the CPU clock waited for a core (another process), it was not slow.
     """
     times = np.asarray(step_times_s, dtype=float)
     if times.size == 0:
         return {"planner_steps": 0, "planner_steps_over_period": 0}
+    cpu = {}
+    if cpu_times_s is not None and len(cpu_times_s) == times.size:
+        c = np.asarray(cpu_times_s, dtype=float)
+        cpu = {
+            "planner_step_cpu_time_p99_ms": float(np.percentile(c, 99) * 1e3),
+            "planner_step_cpu_time_max_ms": float(c.max() * 1e3),
+            "planner_steps_over_period_cpu": int(np.sum(c > period_s)),
+        }
     return {
         "planner_steps": int(times.size),
         "planner_step_time_p50_ms": float(np.median(times) * 1e3),
@@ -386,4 +398,5 @@ def deadline_stats(step_times_s: np.ndarray, period_s: float) -> dict:
         "planner_step_time_max_ms": float(times.max() * 1e3),
         "planner_period_ms": float(period_s * 1e3),
         "planner_steps_over_period": int(np.sum(times > period_s)),
+        **cpu,
     }

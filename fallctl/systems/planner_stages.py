@@ -95,8 +95,10 @@ class PlannerState:
     """The LMPC system's state.
 
     The current plan, the last distribution's k and shares, the stop, the event counts,
-    and the wall time [s] of every planning step (``step_times``; ``n_overruns`` of them
-    exceeded the MPC period); kept small, since Drake copies it at every update.
+    and the wall and CPU time [s] of every planning step (``step_times``,
+    ``step_cpu_times``: this thread's, without the waits for a core; ``n_overruns`` of
+    them exceeded the MPC period by the wall clock); kept small, since Drake copies it at
+    every update.
     """
 
     trajectory: CoMTrajectory | None = None
@@ -111,6 +113,7 @@ class PlannerState:
     n_fallbacks: int = 0
     events: list = field(default_factory=list)
     step_times: tuple = ()
+    step_cpu_times: tuple = ()
     n_overruns: int = 0
     n_overrun_holds: int = 0
     # (k [1/s], CoM velocity sdot0 [m/s], the wall's normal or None) of the first plan
@@ -188,7 +191,7 @@ class LmpcSystem(LeafSystem):
     def deadline_summary(self, context) -> dict:
         """Planning-step wall times and overruns of a context of this system (ms, counts)."""
         s = self.planner_state(context)
-        out = deadline_stats(np.asarray(s.step_times), self._period)
+        out = deadline_stats(np.asarray(s.step_times), self._period, s.step_cpu_times)
         out["planner_overrun_action"] = (
             "held the last plan" if self._hold_on_overrun else "used the late plan (simulated)"
         )
@@ -217,7 +220,7 @@ class LmpcSystem(LeafSystem):
         }
 
     def _update(self, context, state):
-        t_start = time.perf_counter()
+        t_start, cpu_start = time.perf_counter(), time.thread_time()
         old: PlannerState = context.get_abstract_state(0).get_value()
         if old.stopped or self._launched.Eval(context)[0] < 0.5:
             return
@@ -244,6 +247,7 @@ class LmpcSystem(LeafSystem):
         )
         wall = max(time.perf_counter() - t_start, float(new.times.sum()))
         new.step_times = old.step_times + (wall,)
+        new.step_cpu_times = old.step_cpu_times + (time.thread_time() - cpu_start,)
         late = wall > self._period
         if late:
             new.n_overruns += 1

@@ -54,7 +54,7 @@ class ControllerState:
     tau: np.ndarray | None = None
     n_solves: int = 0
     n_failures: int = 0
-    last_stats: tuple = (0.0, 1.0, 0.0, 0.0)
+    last_stats: tuple = (0.0, 1.0, 0.0, 0.0, 0.0)
     rest: RestAnchor | None = None
     failures: list = field(default_factory=list)
 
@@ -78,9 +78,10 @@ class WholeBodyController(LeafSystem):
     (4), ``impact.launched`` (1), ``impact.q_ref`` (n), and with a planner
     ``planner.com_ref`` (9) and ``planner.status`` (4). Output ports: ``servo.command``,
     ``wbc.gains`` (2n: K [N m/rad] then B [N m s/rad]), ``wbc.phase`` (1),
-    ``wbc.tau_qp`` (n: the QP's torques [N m]), ``wbc.qp_stats`` (4: the last solve's time
+    ``wbc.tau_qp`` (n: the QP's torques [N m]), ``wbc.qp_stats`` (5: the last solve's time
     [s], success, largest contact residual [m/s^2], the whole tick's wall time [s], from
-    the snapshot's evaluation to the command).
+    the snapshot's evaluation to the command, and the same tick's CPU time [s], this
+    thread's: wall time less the waits for a core that other processes cause).
     """
 
     def __init__(
@@ -150,7 +151,7 @@ class WholeBodyController(LeafSystem):
         )
         self.DeclareVectorOutputPort(
             "wbc.qp_stats",
-            4,
+            5,
             lambda c, o: o.SetFromVector(self.state(c).last_stats),
             prerequisites_of_calc=deps,
         )
@@ -204,7 +205,7 @@ class WholeBodyController(LeafSystem):
         return PlannerStatus(has_plan > 0.5, stopped > 0.5), (ref[:3], ref[3:6], ref[6:])
 
     def _update(self, context, state):
-        t_tick = time.perf_counter()
+        t_tick, cpu_tick = time.perf_counter(), time.thread_time()
         cfg, robot = self.config, self._robot
         old = self.state(context)
         snap = self._snap.Eval(context)
@@ -254,6 +255,7 @@ class WholeBodyController(LeafSystem):
                 float(result.success),
                 result.contact_residual,
                 time.perf_counter() - t_tick,
+                time.thread_time() - cpu_tick,
             ),
         )
         if choice.kind != HELD:
