@@ -369,6 +369,61 @@ def test_hrep_form_matches_vertex_form(solver, case):
             assert np.allclose(rh.f_a[c], rv.f_a[c], atol=1e-4 * rv.k * M), c
 
 
+def lp_joint_k(vertices, sdot0):
+    """Largest k with each limb's total force in its hull (scipy linprog, HiGHS): max k s.t.
+    sum_c sum_i beta_c,i v_c,i = -M g - k M sdot0, sum_i beta_c,i <= 1, beta >= 0."""
+    limbs = list(vertices)
+    V = np.hstack([vertices[c].T for c in limbs])
+    n = V.shape[1]
+    A_eq = np.hstack([V, (M * np.asarray(sdot0))[:, None]])  # V beta + k M sdot0 = -M g
+    A_ub, o = np.zeros((len(limbs), n + 1)), 0
+    for j, c in enumerate(limbs):
+        A_ub[j, o : o + len(vertices[c])] = 1.0
+        o += len(vertices[c])
+    cost = np.zeros(n + 1)
+    cost[-1] = -1.0
+    res = linprog(cost, A_ub, np.ones(len(limbs)), A_eq, -M * G, method="highs")
+    assert res.status == 0
+    return res.x[-1]
+
+
+@pytest.mark.parametrize("case", sorted(HREP_CASES))
+def test_joint_capacity_k_is_the_lp_maximum_over_total_forces(case):
+    """capacity = joint: each limb's total force f_g,c + f_a,c in P_c, not each share in a
+    scaled copy (eq. 24). Its max-k LP equals an independent LP over vertex weights of the
+    totals, is never below the split form's, and every total lies in its hull."""
+    V, sdot0 = HREP_CASES[case]
+    joint = ForceDistributionQP(FdqpConfig(capacity="joint")).solve_hrep(halfspaces(V), M, sdot0)
+    split = ForceDistributionQP().solve_hrep(halfspaces(V), M, sdot0)
+    assert joint.success and split.success
+    k_ref = lp_joint_k(V, sdot0)
+    assert joint.k_lp == pytest.approx(k_ref, rel=1e-6, abs=1e-6)
+    assert joint.k_lp >= split.k_lp * (1 - 1e-9)
+    check_sums(joint, V, sdot0)
+    for c in joint.limbs:
+        assert in_hull(joint.f_g[c] + joint.f_a[c], V[c])
+        assert np.isnan(joint.lambda_c[c]) and np.isnan(joint.mu_c[c])  # no split reported
+
+
+def test_joint_capacity_lets_feet_brake_with_the_friction_of_their_gravity_load():
+    """Feet alone, CoM toward +x and down: in the split form no foot's braking share fits a
+    friction pyramid (k = 0); with the total force in P_c the feet brake until their
+    150 N lateral caps bind: k M |sdot0_x| = 2 x 150 N, k = 300 / 39 1/s (the 0.7 friction
+    of the gravity load would allow 0.7 |g| / (1 - 0.7 x 0.3) = 8.69 1/s)."""
+    feet = {c: v for c, v in wall_case().items() if c in ("lf", "rf")}
+    r = ForceDistributionQP(FdqpConfig(capacity="joint")).solve_hrep(halfspaces(feet), M, SDOT0)
+    assert r.success and r.k_lp == pytest.approx(300.0 / M, rel=1e-6)
+    assert r.k == pytest.approx(r.k_lp, rel=0.05)  # the balance QP gives up at most k_slack
+    check_sums(r, feet)
+    for c in r.limbs:
+        total = r.f_g[c] + r.f_a[c]
+        assert total[0] < 0.0 and abs(total[0]) <= 0.7 * total[2] + 1e-6  # friction holds
+    with pytest.raises(ScenarioError, match="capacity"):
+        ForceDistributionQP(FdqpConfig(capacity="joint")).solve(feet, M, SDOT0)
+    with pytest.raises(ScenarioError, match="capacity"):
+        FdqpConfig(capacity="shared")
+
+
 def test_solvers_agree():
     for V in (wall_case(), wall_case(arm_y=0.3), segment_case()):
         a, b = (ForceDistributionQP(FdqpConfig(solver=s)).solve(V, M, SDOT0) for s in SOLVERS)

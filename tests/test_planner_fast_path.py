@@ -73,21 +73,22 @@ def test_daqp_lmpc_plans_the_same_forces_as_osqp(wall_impact):
     assert fast.lmpcs.n_solver_fallbacks == 0
 
 
-def test_daqp_balance_qp_finds_clarabels_k_and_shares(wall_impact):
-    """fdqp.qp_solver = daqp against the default Clarabel on the same re-planned states.
+def test_daqp_fdqp_finds_the_interior_point_solvers_k_and_shares(wall_impact):
+    """The default FDQP (both stages by DAQP) against Clp and Clarabel at 1e-10.
 
-    Both exact: the same k everywhere. Below k's cap eq. 28 fixes the split and every
-    share must agree (to 1e-3 N; measured 5e-6 N); at the cap (k = k_max, the last
-    re-plans) the braking split between hands and feet is free (a flat face of eq. 28),
-    and only its sum, eq. 23, is checked (by the verification of a successful
-    distribution).
+    Both exact, and with ``w_force`` the balance QP's solution is unique, at k's cap too
+    (k = k_max in the last re-plans, where eq. 28 alone leaves the braking split between
+    hands and feet free: the two solvers were up to 99 N apart there without it). So k and
+    every share must agree, at every state (measured: k to 2e-8 relative, shares to 1e-3 N).
     """
     robot = wall_impact[0]
-    reference = ReducedModelPlanner(robot, PlannerConfig())
-    fast = ReducedModelPlanner(robot, PlannerConfig(fdqp=FdqpConfig(qp_solver="daqp")))
+    exact = FdqpConfig(qp_solver="clarabel", lp_solver="clp", clarabel_tol=1e-10)
+    reference = ReducedModelPlanner(robot, PlannerConfig(fdqp=exact))
+    fast = ReducedModelPlanner(robot, PlannerConfig())
+    assert (fast.config.fdqp.qp_solver, fast.config.fdqp.lp_solver) == ("daqp", "daqp")
     step0, states = replanned_states(wall_impact, reference)
-    worst = {"k": 0.0, "f_g": 0.0, "f_a": 0.0}
-    n_below_cap = 0
+    worst = {"k": 0.0, "k_lp": 0.0, "f_g": 0.0, "f_a": 0.0}
+    n_capped = 0
     for state, ref in states:
         step = fast.new_step(state, LIMB_NAMES)
         step.polytopes, step.force_maps = step0.polytopes, step0.force_maps
@@ -95,15 +96,15 @@ def test_daqp_balance_qp_finds_clarabels_k_and_shares(wall_impact):
         a, b = step.distribution, ref.distribution
         assert a is not None and a.success, step.reason  # eq. 22-27 verified
         worst["k"] = max(worst["k"], abs(a.k - b.k) / b.k)
-        if b.k_capped:
-            continue
-        n_below_cap += 1
+        worst["k_lp"] = max(worst["k_lp"], abs(a.k_lp - b.k_lp) / b.k_lp)
+        n_capped += b.k_capped
         for c in b.limbs:
             worst["f_g"] = max(worst["f_g"], float(np.abs(a.f_g[c] - b.f_g[c]).max()))
             worst["f_a"] = max(worst["f_a"], float(np.abs(a.f_a[c] - b.f_a[c]).max()))
-    print(f"\n{len(states)} FDQP solves ({n_below_cap} below k's cap), DAQP vs Clarabel: {worst}")
-    assert n_below_cap >= 3
-    assert worst["k"] < 1e-8 and worst["f_g"] < 1e-3 and worst["f_a"] < 1e-3
+    print(f"\n{len(states)} FDQP solves ({n_capped} at k's cap), DAQP vs Clp + Clarabel: {worst}")
+    assert n_capped >= 1 and len(states) - n_capped >= 3
+    assert worst["k"] < 1e-7 and worst["k_lp"] < 1e-7
+    assert worst["f_g"] < 0.01 and worst["f_a"] < 0.01
     assert fast.fdqp.n_solver_fallbacks == 0
 
 
@@ -111,10 +112,12 @@ def test_the_solver_options_come_from_a_scenario_and_bad_ones_name_their_key():
     s = load_scenario(text="lmpc: {solver: osqp}\nfdqp: {qp_solver: daqp}")
     cfg = s.planner_config()
     assert cfg.lmpc.solver == "osqp" and cfg.fdqp.qp_solver == "daqp"
-    assert PlannerConfig().lmpc.solver == "daqp" and PlannerConfig().fdqp.qp_solver == "clarabel"
+    default = PlannerConfig()
+    assert (default.lmpc.solver, default.fdqp.qp_solver, default.fdqp.lp_solver) == ("daqp",) * 3
     for text, key in (
         ("lmpc: {solver: cvx}", "LmpcConfig.solver"),
         ("fdqp: {qp_solver: osqp}", "FdqpConfig.qp_solver"),
+        ("fdqp: {lp_solver: highs}", "FdqpConfig.lp_solver"),
     ):
         with pytest.raises(ScenarioError, match=key):
             load_scenario(text=text)

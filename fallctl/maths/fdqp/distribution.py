@@ -11,9 +11,11 @@ Two exact forms of eq. 22-27 are offered, both built once on ``MathematicalProgr
 updated in place: :meth:`ForceDistributionQP.solve_hrep` over the facets G_c f <= h_c (the
 planning loop's; :mod:`fallctl.maths.fdqp.hrep` shows the equivalence) and
 :meth:`ForceDistributionQP.solve` over the vertices, as the paper writes it
-(:mod:`fallctl.maths.fdqp.vertex_form`). The default solver has two stages: an LP (Clp) for
-the largest k, then the balance QP (Clarabel, or DAQP: ``FdqpConfig.qp_solver``) at
-k >= (1 - k_slack) k_lp. OSQP is not offered: it was measured failing on this problem.
+(:mod:`fallctl.maths.fdqp.vertex_form`). The default solver has two stages: an LP for the
+largest k, then the balance QP at k >= (1 - k_slack) k_lp, both by DAQP (dense dual active
+set, the LP by proximal iterations) with Drake's Clp and Clarabel as the fallbacks and the
+options (``FdqpConfig.lp_solver``, ``qp_solver``). OSQP is not offered: it was measured
+failing on this problem.
 
 A solve raises only on invalid input; an infeasible or failed problem gives a result with
 ``success=False``, ``status`` and ``reason`` (see :mod:`fallctl.maths.fdqp.result`).
@@ -30,6 +32,7 @@ from pydrake.solvers import ClarabelSolver, ClpSolver, MathematicalProgram, Solv
 
 from fallctl.errors import (
     GravitySupportInfeasibleError,
+    ScenarioError,
 )
 from fallctl.maths.dense_qp import DaqpWithFallback, ResultView
 from fallctl.maths.fdqp.assembly import assemble
@@ -53,6 +56,11 @@ __all__ = [
 
 LIMBS = LIMB_NAMES
 _INFEASIBLE = ("kInfeasibleConstraints", "kInfeasibleOrUnbounded")
+# DAQP solves the max-k LP by proximal-point iterations, min c x + eps/2 |x - x_j|^2 until
+# x_j stops moving. On the 15 recorded planning states of the paper's wall fall 1e-2 and
+# 1e-4 both gave Clp's k_lp (to the printed 1e-4, rows met to 2e-12), 1e-2 in fewer
+# iterations (12-84 against 14-111).
+LP_EPS_PROX = 1e-2
 
 
 class ForceDistributionQP:
@@ -76,7 +84,7 @@ class ForceDistributionQP:
         self._last = ""
         self.n_builds = 0
         self._clarabel, self._clp = ClarabelSolver(), ClpSolver()
-        self.n_solver_fallbacks = 0  # balance-QP solves DAQP missed, redone by Clarabel
+        self.n_solver_fallbacks = 0  # solves DAQP missed, redone by Clp (LP) or Clarabel (QP)
         self._options = SolverOptions()
         self._options_loose = SolverOptions()
         for name in ("tol_gap_abs", "tol_gap_rel", "tol_feas"):
@@ -140,6 +148,11 @@ class ForceDistributionQP:
         ModelError, NonFiniteInputError, EmptyPolytopeError
             On invalid input (unknown limb, bad mass, shapes, NaN).
         """
+        if self.config.capacity == "joint":
+            raise ScenarioError(
+                "FdqpConfig.capacity = 'joint' needs the H-form (planner.fdqp_form: hrep): "
+                "the vertex form splits each polytope's weights as eq. 24 does"
+            )
         inputs = check_inputs(vertices, M, sdot0, g, "vertex", (contact_points, com, L0))
         return self._solve(inputs)
 
@@ -193,7 +206,7 @@ class ForceDistributionQP:
         if cfg.solver == "two_stage":
             res_lp, mode = self._max_k(lp, inputs, s_g, s_a, mode)
             if not res_lp.is_success():
-                return self._failure(inputs, lp, res_lp, "max-k LP (Clp)", t0)
+                return self._failure(inputs, lp, res_lp, f"max-k LP ({cfg.lp_solver})", t0)
             x_lp = res_lp.GetSolution(lp.x)
             k_lp = float(x_lp[lp.k_index])
         k_lb = 0.0 if x_lp is None else (1.0 - cfg.k_slack) * k_lp
@@ -211,7 +224,7 @@ class ForceDistributionQP:
             # eq. 22-27 (only the balance of eq. 28 is lost), so it is used instead.
             x, status, program, res = x_lp, "lp_fallback", lp, res_lp
         else:
-            return self._failure(inputs, qp, res, "FDQP (Clarabel)", t0)
+            return self._failure(inputs, qp, res, f"FDQP ({cfg.qp_solver})", t0)
         solve_time = time.perf_counter() - t0
         parts = program.unpack(x, inputs, s_g, s_a)
         k = float(x[program.k_index])
@@ -223,14 +236,25 @@ class ForceDistributionQP:
         Returns (the LP's result, the moment mode: OFF, HARD or SOFT).
         """
         lp.write(inputs, s_g, s_a, 0.0, self.config.k_max, hard=True)
-        res = self._clp.Solve(lp.prog)
+        res = self._solve_lp(lp)
         if not res.is_success() and mode == HARD:
             # No share with zero moment about the CoM fits the polytopes (e.g. a CoM
             # outside the feet's support): the moments become a cost.
             mode = SOFT
             lp.write(inputs, s_g, s_a, 0.0, self.config.k_max, hard=False)
-            res = self._clp.Solve(lp.prog)
+            res = self._solve_lp(lp)
         return res, mode
+
+    def _solve_lp(self, lp):
+        """The max-k LP as written, by DAQP's proximal iterations (Clp for a miss) or Clp."""
+        if self.config.lp_solver != "daqp":
+            return self._clp.Solve(lp.prog)
+        if lp.daqp is None:  # once per program: its bindings read
+            lp.daqp = DaqpWithFallback(lp.prog, self._clp, eps_prox=LP_EPS_PROX)
+        before = lp.daqp.n_fallbacks
+        res = ResultView(lp.daqp.solve())
+        self.n_solver_fallbacks += lp.daqp.n_fallbacks - before
+        return res
 
     def _balance(self, qp, inputs, scales, pairs, hard):
         """Stage two (eq. 28): the balance QP at k >= k_lb, retried at a looser tolerance."""
@@ -280,14 +304,16 @@ class ForceDistributionQP:
                 cfg.w_momentum_balance,
                 cfg.w_k / cfg.k_ref,
             )
+            hrep_weights = (*weights, cfg.w_force)
             moments, w_m = key[1], cfg.w_moment
             if form == "vertex":
                 lp = VertexProgram(caps, None, moments)
                 qp = VertexProgram(caps, weights, moments, w_m)
             else:
+                joint = cfg.capacity == "joint"
                 lp, qp = (
-                    HrepProgram(caps, None, (None, None), moments),
-                    HrepProgram(caps, weights, pairs, moments, w_m),
+                    HrepProgram(caps, None, (None, None), moments, joint=joint),
+                    HrepProgram(caps, hrep_weights, pairs, moments, w_m, joint=joint),
                 )
             self._forms[key] = (inputs.limbs, caps, lp, qp, pairs)
             self.n_builds += 1

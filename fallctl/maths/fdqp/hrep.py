@@ -62,6 +62,8 @@ without the rows, with the current whole-body QP), so the tie-break still matter
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from pydrake.solvers import MathematicalProgram
 
@@ -76,20 +78,32 @@ class HrepProgram:
     caps : tuple of int
         Facet-row slots per limb (>= its number of facets).
     weights : tuple of float or None
-        ``(w_alpha, w_g, w_a, w_k / k_ref)`` for the balance QP with its pairs, None for the
-        max-k LP (cost -k).
+        ``(w_alpha, w_g, w_a, w_k / k_ref, w_force)`` for the balance QP with its pairs,
+        None for the max-k LP (cost -k).
     pairs : tuple
         (a, b) limb indices of the gravity and momentum balance terms, None when skipped.
     moments : bool
         With the rows of eq. 22'-23' and their slacks e (module docstring).
     w_moment : float
         [-] Weight of |e|^2 (used in soft mode only: hard mode boxes e to 0).
+    joint : bool
+        The limb's total force in its polytope, G_c (f_g,c + f_a,c) <= h_c, in place of
+        eq. 24's split f_g,c in lambda_c P_c, f_a,c in mu_c P_c (``FdqpConfig.capacity``):
+        the first block of facet rows holds it, the second is left 0 <= 0, and lambda, mu
+        (in no row then) go to 0.
     """
 
     def __init__(
-        self, caps: tuple[int, ...], weights=None, pairs=(None, None), moments=False, w_moment=0.0
+        self,
+        caps: tuple[int, ...],
+        weights=None,
+        pairs=(None, None),
+        moments=False,
+        w_moment=0.0,
+        joint=False,
     ):
         self.caps = caps
+        self.joint = joint
         n_limbs = self.n_limbs = len(caps)
         self.row_offsets = np.concatenate([[0], np.cumsum(caps)[:-1]]).astype(int)
         self.k_index = 8 * n_limbs
@@ -154,14 +168,19 @@ class HrepProgram:
         self.eq.evaluator().UpdateCoefficients(self.A_eq, b)
         A = self.A_in
         A[:] = 0.0
+        rows = len(A)
+        upper = np.zeros(rows)
         for j, (o, G, h) in enumerate(zip(self.row_offsets, inputs.G_c, inputs.h_c, strict=True)):
             m, o_a = len(h), o + sum(self.caps)
             A[o : o + m, 3 * j : 3 * j + 3] = G
+            if self.joint:  # G (s_g x_g + s_a x_a) <= h, divided by s_g
+                A[o : o + m, 3 * (n_limbs + j) : 3 * (n_limbs + j) + 3] = (s_a / s_g) * G
+                upper[o : o + m] = h / s_g
+                continue
             A[o : o + m, 6 * n_limbs + j] = -h / s_g
             A[o_a : o_a + m, 3 * (n_limbs + j) : 3 * (n_limbs + j) + 3] = G
             A[o_a : o_a + m, 7 * n_limbs + j] = -h / s_a
-        rows = len(A)
-        self.facets.evaluator().UpdateCoefficients(A, np.full(rows, -np.inf), np.zeros(rows))
+        self.facets.evaluator().UpdateCoefficients(A, np.full(rows, -np.inf), upper)
         lb = np.zeros(2 * n_limbs + 1)
         ub = np.full(2 * n_limbs + 1, np.inf)
         lb[-1], ub[-1] = k_lb, k_ub
@@ -174,15 +193,19 @@ class HrepProgram:
         for j, c in enumerate(inputs.limbs):
             out["f_g"][c] = s_g * x[3 * j : 3 * j + 3]
             out["f_a"][c] = s_a * x[3 * (L + j) : 3 * (L + j) + 3]
-            out["lambda_c"][c], out["mu_c"][c] = float(x[6 * L + j]), float(x[7 * L + j])
+            # The joint form has no split of P_c (no row holds lambda, mu): none reported.
+            lam, mu = (math.nan, math.nan) if self.joint else (x[6 * L + j], x[7 * L + j])
+            out["lambda_c"][c], out["mu_c"][c] = float(lam), float(mu)
             out["alpha_g"][c] = out["alpha_a"][c] = np.empty(0)  # no vertex weights here
         return out
 
 
 def _balance_cost(n_limbs: int, weights, pairs, nx: int):
-    """Hessian and linear term of eq. 28 (scaled) plus w_alpha (lambda^2 + mu^2)."""
-    w_alpha, w_g, w_a, w_k = weights
+    """Hessian and linear term of eq. 28 (scaled), w_alpha (lambda^2 + mu^2), w_force |x|^2."""
+    w_alpha, w_g, w_a, w_k, w_force = weights
     Q = np.zeros((nx, nx))
+    forces = np.arange(6 * n_limbs)  # x_g, x_a: the split unique (FdqpConfig.w_force)
+    Q[forces, forces] += 2 * w_force
     for w, pair, shift in ((w_g, pairs[0], 0), (w_a, pairs[1], 3 * n_limbs)):
         if pair is None:
             continue

@@ -172,6 +172,9 @@ def verify_distribution(dist: ForceDistribution, inputs: FdqpInputs, cfg) -> str
         if np.max(np.abs(r)) > tol
     ]
     for j, c in enumerate(inputs.limbs):
+        if cfg.capacity == "joint":
+            errors += _joint_membership_errors(dist, inputs, j, c, cfg)
+            continue
         lam, mu = dist.lambda_c[c], dist.mu_c[c]
         if lam + mu > 1.0 + cfg.alpha_tol:
             errors.append(f"limb '{c}': eq. 24 lambda + mu = {lam + mu:.9g} > 1")
@@ -219,6 +222,14 @@ def _membership_errors(dist, inputs, j, c, cfg) -> list[str]:
         if excess > tol:
             out.append(f"limb '{c}': {name} outside its share of P_c by {excess:.3g} N")
     return out
+
+
+def _joint_membership_errors(dist, inputs, j, c, cfg) -> list[str]:
+    """The limb's total force f_g,c + f_a,c in P_c (``FdqpConfig.capacity = 'joint'``)."""
+    G, h = inputs.G_c[j], inputs.h_c[j]
+    tol = cfg.alpha_tol * max(1.0, float(np.abs(h).max()))
+    excess = float(np.max(G @ (dist.f_g[c] + dist.f_a[c]) - h))
+    return [f"limb '{c}': f_g + f_a outside P_c by {excess:.3g} N"] if excess > tol else []
 
 
 def _fmt(v) -> str:
