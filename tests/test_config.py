@@ -212,6 +212,7 @@ def test_non_finite_walk_covers_nesting():
         ("plant: {discrete_contact_approximation: fast}", r"'fast' is not one of"),
         ("controller: {compliant_limbs: [lf, xf]}", r"compliant_limbs: unknown limb 'xf'"),
         ("controller: {compliant_limbs: [lf, lf]}", r"compliant_limbs = \['lf', 'lf'\] names"),
+        ("wbqp: {reference_offset_rad: -0.1}", r"WbqpConfig.reference_offset_rad = -0.1 must"),
         ("push: 3", r"push: expected a mapping"),
         ("[1, 2]", r"expected a mapping"),
         ("push: {force_N: [1}", r"not valid YAML"),

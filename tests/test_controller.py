@@ -1,5 +1,7 @@
 """The whole-body controller's rules (phases, task table, servo command) without a Simulator."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -218,6 +220,29 @@ def test_adaptive_solve_commands_the_qp_gains_around_the_impact_posture():
     # The PD law gives the compliant joints their torque: no feed-forward there.
     np.testing.assert_array_equal(c.tau_ff, [0.0, 0.0, 3.0, -2.0])
     np.testing.assert_array_equal(c.tau, [5.0, -4.0, 3.0, -2.0])
+
+
+def test_reference_offsets_move_the_servo_reference_by_offset_over_k():
+    """With reference offsets (torque P = K delta) the servo gets q_impact + P / K, so that
+    its law K (q_ref - q) - B qdot is the QP's K e - B qdot + P; a joint with K = 0 keeps
+    q_impact (the QP gives it no offset)."""
+    result = dataclasses.replace(solve_result(True), offset=np.array([8.0, -3.0, 0.0, 0.0]))
+    c = servo_choice(
+        result,
+        tasks_of(TRACK, com_ref=PLAN_REF),
+        IMPACT,
+        q_impact=Q_IMPACT,
+        compliant=COMPLIANT,
+        standard_gains=STANDARD,
+        tau_max=TAU_MAX,
+        config=CFG,
+        q_joints=Q_IMPACT,
+        v_joints=np.zeros(4),
+    )
+    np.testing.assert_allclose(c.q_ref, Q_IMPACT + np.array([8.0 / 40.0, -3.0 / 30.0, 0, 0]))
+    q, v = Q_IMPACT - 0.01, np.full(4, 0.2)
+    law = c.K * (c.q_ref - q) - c.B * v
+    np.testing.assert_allclose(law, result.K * (Q_IMPACT - q) - result.B * v + result.offset)
 
 
 @pytest.mark.parametrize("phase", [PRE, REST])

@@ -33,6 +33,32 @@ def test_rows_are_the_bound_in_scaled_gains():
         np.testing.assert_allclose(rows.max(axis=0), expected, rtol=1e-12)
 
 
+def test_offset_rows_are_the_bound_with_the_offsets_torque_and_cap_it_by_k():
+    """With reference offsets (p = K delta, a constant torque over the interval) the first
+    4m rows of gain_rows are interval_torque_bound(..., p) / tau_max, and the last 2m are
+    |p~| - (delta_max / e^) k: zero exactly when |delta| = delta_max."""
+    from fallctl.maths.wbqp.steps import gain_rows
+
+    m = 40
+    e, qdot = RNG.normal(0, 0.05, m), RNG.normal(0, 2.0, m)
+    tau_max = RNG.uniform(5, 100, m)
+    s = gain_scaling(e, qdot, tau_max, np.full(m, 0.02), np.full(m, 1.0))
+    k, b = RNG.uniform(0, 1, m), RNG.uniform(0, 1, m)
+    cfg = WbqpConfig(control_dt=H_STEP, reference_offset_rad=0.4)
+    K, B = s.sigma_K * k, s.sigma_B * b
+    delta = RNG.uniform(-0.4, 0.4, m)
+    delta[:5] = 0.4 * np.sign(delta[:5])  # at the cap
+    P = K * delta
+    A = gain_rows(s, qdot, cfg, 2.5, offsets=True)
+    assert A.shape == (6 * m, 3 * m)
+    rows = A @ np.concatenate([k, b, P / tau_max])
+    expected = interval_torque_bound(K, B, e, qdot, H_STEP, 2.5, P) / tau_max
+    np.testing.assert_allclose(rows[: 4 * m].reshape(4, m).max(axis=0), expected, rtol=1e-12)
+    cap = rows[4 * m :].reshape(2, m).max(axis=0)  # (|delta| - delta_max) K / tau_max
+    np.testing.assert_allclose(cap, (np.abs(delta) - 0.4) * K / tau_max, atol=1e-12)
+    assert np.all(cap <= 1e-12) and np.allclose(cap[:5], 0.0, atol=1e-12)
+
+
 def test_bound_holds_along_any_trajectory_in_the_band():
     """|K e(s) - B qdot(s)| <= the bound at every s for random velocity paths (with jumps)
     within the band, integrated exactly (piecewise-constant velocity on a 0.1 ms grid)."""
@@ -45,8 +71,10 @@ def test_bound_holds_along_any_trajectory_in_the_band():
         dv[0] = 0.0
         v = qdot + dv
         q_moved = np.concatenate([[0.0], np.cumsum(v[:-1] * ds)])
-        tau = K * (e - q_moved) - B * v
-        assert np.abs(tau).max() <= interval_torque_bound(K, B, e, qdot, H_STEP, delta_v) + 1e-9
+        p = K * RNG.uniform(-0.3, 0.3)  # a reference offset's torque, K delta
+        tau = K * (e - q_moved) - B * v + p
+        bound = interval_torque_bound(K, B, e, qdot, H_STEP, delta_v, p)
+        assert np.abs(tau).max() <= bound + 1e-9
 
 
 def _one_compliant_joint(delta_v, tau_max, inertia):

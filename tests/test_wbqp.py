@@ -132,6 +132,44 @@ def test_standing_standard_qp_holds_the_weight(setup):
     assert total[2] > 0.5 * snap.mass * 9.81  # the contacts push the robot up
 
 
+def test_reference_offsets_meet_their_cap_the_pd_law_and_never_cost_more(setup):
+    """wbqp.reference_offset_rad: the servo reference may move by delta off q_impact.
+
+    The offsets' torque P = K delta stays within delta_max K; each compliant joint's torque
+    is the law about the moved reference, K (e + delta) - B qdot, within the limits over
+    the servo interval; and since delta = 0 is feasible, the program's optimum can only be
+    lower than without offsets (the same tasks, a larger set), an exact check of the
+    formulation: a wrong sign or scale in the new column would break it."""
+    robot, snap, qp, points, _, compliant = setup
+    H_diag = np.diag(snap.H)[robot.v_index]
+    cfg = dataclasses.replace(qp.config, reference_offset_rad=0.5)
+    qp_off = WholeBodyQP(qp.nv, qp.joint_v_index, qp.tau_max, compliant, H_diag, 10, cfg)
+    r0, q, v, q_ref = solve(setup, True)
+    r, _, _, _ = solve((robot, snap, qp_off, points, None, compliant), True)
+    assert r0.success and r.success and r0.offset is None
+    S = compliant
+    assert np.all(np.abs(r.offset[S]) <= 0.5 * r.K[S] * (1 + 1e-9) + 1e-9)
+    assert np.all(r.offset[~S] == 0.0) and np.abs(r.offset[S]).max() > 1.0  # it is used
+    e = q_ref - q
+    pd = np.clip(r.K * e - r.B * v + r.offset, -robot.tau_max, robot.tau_max)
+    np.testing.assert_allclose(r.tau[S], pd[S], atol=1e-6)
+    bound = interval_torque_bound(
+        r.K[S], r.B[S], e[S], v[S], cfg.control_dt, cfg.servo_velocity_jump, r.offset[S]
+    )
+    assert np.all(bound <= robot.tau_max[S] * (1 + 1e-9))
+
+    def objective(wbqp, x):
+        prog = wbqp._program(True, len(points), False).prog
+        return sum(c.evaluator().Eval(x)[0] for c in prog.GetAllCosts())
+
+    # Both programs hold this tick's cost (updated in place); x without the offsets is
+    # x with p~ = 0 (the same variables first, the offsets last).
+    x0 = np.concatenate([r0.x, np.zeros(int(S.sum()))])
+    assert objective(qp_off, r.x) <= objective(qp_off, x0) + 1e-9
+    assert objective(qp_off, x0) == pytest.approx(objective(qp, r0.x), rel=1e-9, abs=1e-9)
+    assert objective(qp_off, r.x) < objective(qp, r0.x) - 1e-6  # and the offsets help here
+
+
 def test_gain_minimisation_alone_gives_zero_gains(setup):
     """With only the gain term (the paper's impact phase) and no contact to keep, nothing
     asks for torque; with the contacts, the gains the sticking task needs appear."""

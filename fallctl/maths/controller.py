@@ -373,7 +373,8 @@ def servo_choice(
     Returns
     -------
     ServoChoice
-        Solved, adaptive: q_ref = q_impact with the QP's K and B, the QP torque as
+        Solved, adaptive: q_ref = q_impact with the QP's K and B (plus the reference
+        offsets delta = p / K, ``WbqpConfig.reference_offset_rad``), the QP torque as
         feed-forward on the non-compliant joints only (the compliant ones get theirs
         from the PD law). Solved, standard: the phase's posture with the fixed stiff
         gains and the QP torque as feed-forward: a position-controlled robot, as a real
@@ -389,7 +390,14 @@ def servo_choice(
     n = len(tau_max)
     if result.success:
         if plan.adaptive:
-            command = (q_impact, result.K, result.B, np.where(compliant, 0.0, result.tau))
+            q_ref = np.asarray(q_impact, float)
+            if result.offset is not None:
+                # The reference offsets' torque K delta as the servo reference
+                # q_impact + delta (K = 0 carries no offset: the QP bounds |p| by K delta_max).
+                K = np.asarray(result.K, float)
+                safe = np.where(K > 0.0, K, 1.0)
+                q_ref = q_ref + np.where(K > 0.0, result.offset / safe, 0.0)
+            command = (q_ref, result.K, result.B, np.where(compliant, 0.0, result.tau))
         else:
             K0, B0 = standard_gains
             e = np.asarray(plan.tasks.q_ref) - np.asarray(q_joints)

@@ -48,6 +48,23 @@ class WbqpConfig:
     p = 0.51, success 74.5 -> 80.0 %), while staying within the torque limits is the
     method's promise; 0 keeps one band for every joint (the runs before, bit for bit). ``qddot_max``
     [rad/s^2] bounds joint accelerations, ``force_max`` [N] each generator weight.
+    ``reference_offset_rad`` [rad]: fallctl's departure from eq. 1, off by default (0, the
+    paper: the PD law about the fixed posture at impact, tau = K (q_impact - q) - B qdot).
+    A positive value lets each compliant joint's servo reference move by delta,
+    |delta| <= reference_offset_rad, in the adaptive phases: tau = K (q_impact + delta - q)
+    - B qdot, still a position servo, whose law can then push a joint where the task
+    needs it and not only pull it back toward q_impact or resist its motion. The QP's
+    variable is the offset's torque p = K delta (linear, where K delta with both variables
+    would be bilinear), with |p| <= reference_offset_rad K and the torque over the servo
+    interval bounded with p in it (``steps.gain_rows``); the servo gets
+    q_impact + p / K. A limb whose gains the impact phase minimises to 0 gets no offset,
+    so the paper's impact phase is unchanged. Measured on the 200 falls of
+    campaigns/wall_mc.yaml (adaptive-mpc, 0.5 rad): at rest without a trunk or head
+    strike 178 against 172 (8 gained, 2 lost), strikes 19 against 27, but within the
+    torque limits 190 against 195 and within 1.1x 199 against 200 (largest 1.25, a hip
+    at the entry into REST, where the stiff servo takes over the torque the offset held);
+    0.25 and 1.0 rad saved as many of the failed falls (8 and 7 of 28) with more
+    torque above the limits on them (25 and 25 of 28 within, against 27 at 0.5).
     ``solver``: "daqp" (default: a dense active-set method, exact, see
     `fallctl.maths.dense_qp`), "clarabel" (interior point through Drake, exact, 10-60x
     slower) or "osqp" (first-order, through Drake). ``eps_abs``, ``eps_rel``, ``max_iter``:
@@ -92,12 +109,17 @@ class WbqpConfig:
     landing_jump_per_speed: float = 2.5
     qddot_max: float = 500.0
     force_max: float = 5000.0
+    reference_offset_rad: float = 0.0
     solver: str = "daqp"
     eps_abs: float = 1e-3
     eps_rel: float = 1e-3
     max_iter: int = 4000
 
     def __post_init__(self):
+        if not self.reference_offset_rad >= 0.0:
+            raise ScenarioError(
+                f"WbqpConfig.reference_offset_rad = {self.reference_offset_rad} must be >= 0 [rad]"
+            )
         if self.solver not in WBQP_SOLVERS:
             raise ScenarioError(
                 f"WbqpConfig.solver: unknown {self.solver!r} (one of {', '.join(WBQP_SOLVERS)})"

@@ -14,8 +14,9 @@ class WbqpProgram:
     """One MathematicalProgram of the whole-body QP over x (``VariableLayout``).
 
     Rows: in adaptive mode the compliant torques over the servo interval (4 rows per
-    joint, A [k; b] <= 1: ``servo_bound``), the variables' box, and with ``accel_rows``
-    the joint accelerations (A_x x + a_0 within bounds).
+    joint, A [k; b] <= 1: ``servo_bound``; with reference offsets A [k; b; p~] <= 1 and
+    two rows per joint bounding the offset, ``steps.gain_rows``), the variables' box, and
+    with ``accel_rows`` the joint accelerations (A_x x + a_0 within bounds).
     """
 
     def __init__(self, layout: VariableLayout, n_joints: int, accel_rows: bool):
@@ -30,12 +31,15 @@ class WbqpProgram:
             )
         self.torque = None
         if layout.n_gain:
-            n_gain = layout.n_gain
-            gains = np.concatenate([x[layout.i_k], x[layout.i_b]])
+            n_gain, n_p = layout.n_gain, layout.n_offset
+            gains = np.concatenate([x[layout.i_k], x[layout.i_b], x[layout.i_p]])
+            # 4 torque rows per joint (<= 1), and with offsets 2 rows |p~| <= c k (<= 0).
+            self.torque_upper = np.concatenate([np.ones(4 * n_gain), np.zeros(2 * n_p)])
+            rows = len(self.torque_upper)
             self.torque = prog.AddLinearConstraint(
-                np.zeros((4 * n_gain, 2 * n_gain)),
-                np.full(4 * n_gain, -_INF),
-                np.ones(4 * n_gain),
+                np.zeros((rows, 2 * n_gain + n_p)),
+                np.full(rows, -_INF),
+                self.torque_upper,
                 gains,
             )
         self.lb = np.zeros(nx)
@@ -60,8 +64,9 @@ class WbqpProgram:
                 tick.qddot_of_x[joint_v_index], lo - bias, hi - bias
             )
         if tick.scaling is not None:
+            upper = self.torque_upper
             self.torque.evaluator().UpdateCoefficients(
-                tick.torque_rows, np.full(4 * layout.n_gain, -_INF), np.ones(4 * layout.n_gain)
+                tick.torque_rows, np.full(len(upper), -_INF), upper
             )
         lb, ub = self.lb, self.ub
         lb[:] = 0.0
@@ -69,7 +74,9 @@ class WbqpProgram:
         ub[layout.i_lambda] = lambda_max
         lb[layout.i_tau], ub[layout.i_tau] = -tau_bound, tau_bound
         if gain_ub is not None:
-            ub[layout.i_k], ub[layout.i_b] = gain_ub
+            ub[layout.i_k], ub[layout.i_b] = gain_ub[:2]
+            if layout.n_offset:  # |p~| <= c k <= c k_max: the rows bind first
+                lb[layout.i_p], ub[layout.i_p] = -gain_ub[2], gain_ub[2]
         self.box.evaluator().set_bounds(lb, ub)
 
 

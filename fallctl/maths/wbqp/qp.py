@@ -173,7 +173,10 @@ class WholeBodyQP:
         if prog is None:
             S = self.compliant_joints
             joints = self.torque_joints if adaptive else np.arange(self.n)
-            layout = VariableLayout(4 * n_points, joints, S if adaptive else np.zeros(0, int))
+            n_offset = len(S) if adaptive and self.config.reference_offset_rad > 0 else 0
+            layout = VariableLayout(
+                4 * n_points, joints, S if adaptive else np.zeros(0, int), n_offset
+            )
             prog = self._programs[key] = WbqpProgram(layout, self.n, accel_rows)
         return prog
 
@@ -267,7 +270,7 @@ class WholeBodyQP:
             self.n_accel_row_solves += 1
             ok, xs, status, reason, more = self._solve_program(with_rows, tick, qddot_bounds)
             elapsed += more
-        qddot, tau, K, B = clipped_solution(
+        qddot, tau, K, B, P = clipped_solution(
             xs,
             layout,
             tick,
@@ -276,6 +279,7 @@ class WholeBodyQP:
             self.B_max,
             self.joint_v_index,
             (self.config.control_dt, self._band(tasks)),
+            self.config.reference_offset_rad,
         )
         lam = LAMBDA_SCALE * xs[layout.i_lambda]
         forces = [tick.generators[i] @ lam[4 * i : 4 * i + 4] for i in range(len(points))]
@@ -299,6 +303,7 @@ class WholeBodyQP:
             reason=reason,
             tick_time_s=time.perf_counter() - t_tick,
             x=xs.copy(),
+            offset=P if layout.n_offset else None,
         )
 
     def _band(self, tasks: Tasks):
@@ -333,7 +338,9 @@ class WholeBodyQP:
         add_regularisation(
             Q, layout, tau_of_x, self.tau_max, weights, scaling, self.K_max, self.B_max
         )
-        rows = None if scaling is None else gain_rows(scaling, v_S, cfg, self._band(tasks))
+        rows = None
+        if scaling is not None:
+            rows = gain_rows(scaling, v_S, cfg, self._band(tasks), layout.n_offset > 0)
         return TickTerms(
             scaling,
             e_S,
@@ -358,7 +365,9 @@ class WholeBodyQP:
         joints = prog.layout.torque_joints
         gain_ub = None
         if tick.scaling is not None:
-            gain_ub = (self.K_max / tick.scaling.sigma_K, self.B_max / tick.scaling.sigma_B)
+            k_ub = self.K_max / tick.scaling.sigma_K
+            p_ub = self.config.reference_offset_rad / tick.scaling.e_hat * k_ub
+            gain_ub = (k_ub, self.B_max / tick.scaling.sigma_B, p_ub)
         prog.update_rows(
             self.joint_v_index,
             tick,

@@ -107,16 +107,17 @@ def interval_rows(alpha, beta, e_hat, v_hat, qdot, h: float, delta_v: float) -> 
     return A
 
 
-def interval_torque_bound(K, B, e, qdot, h: float, delta_v: float) -> np.ndarray:
+def interval_torque_bound(K, B, e, qdot, h: float, delta_v: float, p=0.0) -> np.ndarray:
     """The largest of g(s) over s in [0, h], the bound on |K e(s) - B qdot(s)| [N m] (module doc).
 
     ``K`` [N m/rad], ``B`` [N m s/rad], ``e`` [rad], ``qdot`` [rad/s] at the tick, arrays
-    of one shape; ``h`` [s]; ``delta_v`` [rad/s]. The largest torque the PD law can
-    command over the interval for any velocity within the band.
+    of one shape; ``h`` [s]; ``delta_v`` [rad/s]; ``p`` [N m] a constant torque added to
+    the law (a reference offset's, K delta). The largest torque the PD law can command
+    over the interval for any velocity within the band.
     """
-    K, B, e, qdot = (np.asarray(a, float) for a in (K, B, e, qdot))
-    at_tick = np.abs(K * e - B * qdot) + B * delta_v
-    at_end = np.abs(K * (e - qdot * h) - B * qdot) + K * delta_v * h + B * delta_v
+    K, B, e, qdot, p = (np.asarray(a, float) for a in (K, B, e, qdot, p))
+    at_tick = np.abs(K * e - B * qdot + p) + B * delta_v
+    at_end = np.abs(K * (e - qdot * h) - B * qdot + p) + K * delta_v * h + B * delta_v
     return np.maximum(at_tick, at_end)
 
 

@@ -71,7 +71,8 @@ def torque_map(
     """T_x (n, nx) with tau = T_x x [N m], the joint torques of the variables.
 
     Torque joints: tau_j = tau_s,j tau~_j; compliant joints (adaptive mode, ``scaling``
-    given): tau_j = tau_max,j (alpha_j k_j - beta_j b_j), the PD law K e - B qdot.
+    given): tau_j = tau_max,j (alpha_j k_j - beta_j b_j), the PD law K e - B qdot, plus
+    tau_max,j p~_j with reference offsets (the law about q_impact + delta: K delta).
     """
     tau_of_x = np.zeros((len(tau_max), layout.nx))
     joints = layout.torque_joints
@@ -80,6 +81,8 @@ def torque_map(
         S = layout.compliant_joints
         tau_of_x[S, layout.i_k] = tau_max[S] * scaling.alpha
         tau_of_x[S, layout.i_b] = -tau_max[S] * scaling.beta
+        if layout.n_offset:
+            tau_of_x[S, layout.i_p] = tau_max[S]
     return tau_of_x
 
 
@@ -225,15 +228,19 @@ class TickTerms:
     torque_rows: np.ndarray | None = None
 
 
-def gain_rows(scaling: GainScaling, v_S, cfg, delta_v: float) -> np.ndarray:
-    """The compliant joints' torque rows A [k; b] <= 1 over the coming servo interval.
+def gain_rows(scaling: GainScaling, v_S, cfg, delta_v: float, offsets: bool = False):
+    """The compliant joints' torque rows A [k; b (; p~)] <= u over the coming servo interval.
 
     ``servo_bound.interval_rows`` at this tick's scaling and velocities ``v_S`` [rad/s],
     over ``cfg.control_dt`` [s] with the band ``delta_v`` [rad/s]: the
     PD law K e - B qdot within the torque limits from the tick to the next one, not only
-    at the tick (eq. 1's bound, extended).
+    at the tick (eq. 1's bound, extended); u = 1. With ``offsets`` the law is
+    K (e + delta) - B qdot: the offset's torque p~ (constant over the interval) joins each
+    row with the row's sign, and two rows per joint, |p~| - (delta_max / e^) k <= 0 (u = 0),
+    keep |delta| <= delta_max = ``cfg.reference_offset_rad``: p = K delta is linear in the
+    variables where delta itself (times K) would be bilinear.
     """
-    return interval_rows(
+    A = interval_rows(
         scaling.alpha,
         scaling.beta,
         scaling.e_hat,
@@ -242,6 +249,14 @@ def gain_rows(scaling: GainScaling, v_S, cfg, delta_v: float) -> np.ndarray:
         cfg.control_dt,
         delta_v,
     )
+    if not offsets:
+        return A
+    m = len(scaling.alpha)
+    eye = np.eye(m)
+    c = np.diag(cfg.reference_offset_rad / scaling.e_hat)
+    torque = np.hstack([A, np.vstack([eye, -eye, eye, -eye])])
+    bound = np.block([[-c, np.zeros((m, m)), eye], [-c, np.zeros((m, m)), -eye]])
+    return np.vstack([torque, bound])
 
 
 def clipped_solution(
@@ -253,8 +268,9 @@ def clipped_solution(
     B_max,
     joint_v_index,
     servo_interval=(0.0, 0.0),
+    offset_max: float = 0.0,
 ):
-    """(qddot, tau, K, B) of the solution ``xs``, the gains and torques within bounds.
+    """(qddot, tau, K, B, P) of the solution ``xs``, the gains and torques within bounds.
 
     ``tau_max`` [N m] over the joints, ``K_max`` [N m/rad] and ``B_max`` [N m s/rad] over
     the compliant ones; ``joint_v_index`` the joints' velocity indices;
@@ -266,10 +282,13 @@ def clipped_solution(
     whose clipped gains exceed the interval bound g (OSQP's tolerance, or a negative b
     clipped to 0 that was cancelling K e: 4.6 % over on a wrist at the recorded wall
     impact) has both gains scaled by tau_max / g, which meets it exactly: g is
-    positively homogeneous of degree 1 in (K, B).
+    positively homogeneous of degree 1 in (K, B). P [N m] is the reference offsets'
+    torque K delta (``offset_max`` [rad] the largest |delta|; zero without offsets),
+    scaled with the gains.
     """
     K = np.zeros(len(tau_max))
     B = np.zeros(len(tau_max))
+    P = np.zeros(len(tau_max))
     scaling, e_S, v_S = tick.scaling, tick.e_S, tick.v_S
     tau_x = tick.tau_of_x @ xs
     tau = tau_x.copy()
@@ -277,17 +296,23 @@ def clipped_solution(
         S = layout.compliant_joints
         K[S] = np.clip(scaling.sigma_K * xs[layout.i_k], 0.0, K_max)
         B[S] = np.clip(scaling.sigma_B * xs[layout.i_b], 0.0, B_max)
-        g = interval_torque_bound(K[S], B[S], e_S, v_S, *servo_interval)
+        if layout.n_offset:
+            # p = K delta with |delta| <= delta_max: clipped with K (a K clipped to 0
+            # leaves no offset to apply).
+            reach = offset_max * K[S]
+            P[S] = np.clip(tau_max[S] * xs[layout.i_p], -reach, reach)
+        g = interval_torque_bound(K[S], B[S], e_S, v_S, *servo_interval, P[S])
         shrink = np.minimum(1.0, tau_max[S] / np.maximum(g, 1e-300))
         K[S] *= shrink
         B[S] *= shrink
-        tau[S] = K[S] * e_S - B[S] * v_S
+        P[S] *= shrink
+        tau[S] = K[S] * e_S - B[S] * v_S + P[S]
     tau = np.clip(tau, -tau_max, tau_max)
     delta = np.zeros(len(tick.qddot_bias))
     delta[joint_v_index] = tau - tau_x
     correction = lapack.dpotrs(tick.H_cholesky, delta, lower=1)[0]
     qddot = tick.qddot_of_x @ xs + tick.qddot_bias + correction
-    return qddot, tau, K, B
+    return qddot, tau, K, B, P
 
 
 __all__ = [

@@ -53,17 +53,21 @@ class Tasks:
 
 @dataclass(frozen=True)
 class VariableLayout:
-    """Where each unknown sits in x = [lambda~, tau~ of the torque joints, k, b].
+    """Where each unknown sits in x = [lambda~, tau~ of the torque joints, k, b, p~].
 
     ``n_lambda``: generator weights (4 per contact point of the capacity);
     ``torque_joints``: joints (table indices) whose scaled torque is a variable;
     ``compliant_joints``: joints whose scaled gains k, b are variables (empty in the
-    standard mode), their torque then being tau_max (alpha k - beta b).
+    standard mode), their torque then being tau_max (alpha k - beta b + p~);
+    ``n_offset``: 0, or the compliant joints' number when their servo reference may move
+    off q_impact (``WbqpConfig.reference_offset_rad``): p~ = K delta / tau_max, the
+    offset delta's torque.
     """
 
     n_lambda: int
     torque_joints: np.ndarray
     compliant_joints: np.ndarray
+    n_offset: int = 0
 
     @property
     def n_gain(self) -> int:
@@ -73,7 +77,7 @@ class VariableLayout:
     @property
     def nx(self) -> int:
         """Number of variables."""
-        return self.n_lambda + len(self.torque_joints) + 2 * self.n_gain
+        return self.n_lambda + len(self.torque_joints) + 2 * self.n_gain + self.n_offset
 
     @property
     def i_lambda(self) -> np.ndarray:
@@ -95,6 +99,11 @@ class VariableLayout:
         """Indices of the scaled dampings b of ``compliant_joints``."""
         return self.n_lambda + len(self.torque_joints) + self.n_gain + np.arange(self.n_gain)
 
+    @property
+    def i_p(self) -> np.ndarray:
+        """Indices of the scaled reference offsets p~ of ``compliant_joints`` (or none)."""
+        return self.n_lambda + len(self.torque_joints) + 2 * self.n_gain + np.arange(self.n_offset)
+
 
 @dataclass
 class WbqpResult:
@@ -106,6 +115,8 @@ class WbqpResult:
     joints); ``lam`` [N] are the generator weights; ``contact_residual`` [m/s^2] is the
     largest |J_p qddot + Jdot_p v|; ``solve_time_s`` the solver call's wall time and
     ``tick_time_s`` the whole :meth:`WholeBodyQP.solve`'s (updates + solve + result) [s].
+    ``offset`` [N m] over the joints: K delta, the torque of the compliant joints'
+    reference offsets (None without them); the servo reference is q_impact + offset / K.
     """
 
     success: bool
@@ -122,6 +133,7 @@ class WbqpResult:
     reason: str = ""
     tick_time_s: float = 0.0
     x: np.ndarray = field(repr=False, default=None)
+    offset: np.ndarray | None = None
 
 
 __all__ = ["ContactPoint", "Tasks", "VariableLayout", "WbqpResult"]
