@@ -34,9 +34,9 @@ def test_rows_are_the_bound_in_scaled_gains():
 
 
 def test_offset_rows_are_the_bound_with_the_offsets_torque_and_cap_it_by_k():
-    """With reference offsets (p = K delta = tau_s p~, a constant torque over the interval)
-    the first 4m rows of gain_rows are interval_torque_bound(..., p) / tau_max, and the
-    last 2m are (|delta| - delta_max) K / tau_s: zero exactly when |delta| = delta_max."""
+    """With reference offsets (p = K delta, a constant torque over the interval) the first
+    4m rows of gain_rows are interval_torque_bound(..., p) / tau_max, and the last 2m are
+    |p~| - (delta_max / e^) k: zero exactly when |delta| = delta_max."""
     from fallctl.maths.wbqp.steps import gain_rows
 
     m = 40
@@ -49,14 +49,13 @@ def test_offset_rows_are_the_bound_with_the_offsets_torque_and_cap_it_by_k():
     delta = RNG.uniform(-0.4, 0.4, m)
     delta[:5] = 0.4 * np.sign(delta[:5])  # at the cap
     P = K * delta
-    tau_s = RNG.uniform(0.5, 1.0, m) * tau_max  # the offsets' unit torque, p = tau_s p~
-    A = gain_rows(s, qdot, cfg, 2.5, tau_s / tau_max)
+    A = gain_rows(s, qdot, cfg, 2.5, offsets=True)
     assert A.shape == (6 * m, 3 * m)
-    rows = A @ np.concatenate([k, b, P / tau_s])
+    rows = A @ np.concatenate([k, b, P / tau_max])
     expected = interval_torque_bound(K, B, e, qdot, H_STEP, 2.5, P) / tau_max
     np.testing.assert_allclose(rows[: 4 * m].reshape(4, m).max(axis=0), expected, rtol=1e-12)
-    cap = rows[4 * m :].reshape(2, m).max(axis=0)
-    np.testing.assert_allclose(cap, (np.abs(delta) - 0.4) * K / tau_s, atol=1e-12)
+    cap = rows[4 * m :].reshape(2, m).max(axis=0)  # (|delta| - delta_max) K / tau_max
+    np.testing.assert_allclose(cap, (np.abs(delta) - 0.4) * K / tau_max, atol=1e-12)
     assert np.all(cap <= 1e-12) and np.allclose(cap[:5], 0.0, atol=1e-12)
 
 

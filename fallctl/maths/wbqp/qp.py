@@ -76,7 +76,6 @@ from fallctl.maths.wbqp.steps import (
     gain_rows,
     gain_scaling,
     generalized_force_map,
-    offset_cap,
     quadratic_cost,
     torque_map,
     torque_scale,
@@ -341,9 +340,7 @@ class WholeBodyQP:
         )
         rows = None
         if scaling is not None:
-            S = self.compliant_joints
-            offset_scale = tau_s[S] / self.tau_max[S] if layout.n_offset else None
-            rows = gain_rows(scaling, v_S, cfg, self._band(tasks), offset_scale)
+            rows = gain_rows(scaling, v_S, cfg, self._band(tasks), layout.n_offset > 0)
         return TickTerms(
             scaling,
             e_S,
@@ -368,10 +365,8 @@ class WholeBodyQP:
         joints = prog.layout.torque_joints
         gain_ub = None
         if tick.scaling is not None:
-            S = self.compliant_joints
             k_ub = self.K_max / tick.scaling.sigma_K
-            scale = tick.tau_s[S] / self.tau_max[S]
-            p_ub = offset_cap(self.config.reference_offset_rad, tick.scaling, scale) * k_ub
+            p_ub = self.config.reference_offset_rad / tick.scaling.e_hat * k_ub
             gain_ub = (k_ub, self.B_max / tick.scaling.sigma_B, p_ub)
         prog.update_rows(
             self.joint_v_index,

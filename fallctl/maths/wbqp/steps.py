@@ -82,10 +82,7 @@ def torque_map(
         tau_of_x[S, layout.i_k] = tau_max[S] * scaling.alpha
         tau_of_x[S, layout.i_b] = -tau_max[S] * scaling.beta
         if layout.n_offset:
-            # p = tau_s p~: scaled like the torque joints (a unit accelerates its joint by
-            # TAU_ACCEL_SCALE), not by tau_max: on the G1's light wrists tau_max gave the
-            # program a Hessian of condition 4e12 and DAQP its iteration limit.
-            tau_of_x[S, layout.i_p] = tau_scale[S]
+            tau_of_x[S, layout.i_p] = tau_max[S]
     return tau_of_x
 
 
@@ -231,17 +228,16 @@ class TickTerms:
     torque_rows: np.ndarray | None = None
 
 
-def gain_rows(scaling: GainScaling, v_S, cfg, delta_v: float, offset_scale=None):
+def gain_rows(scaling: GainScaling, v_S, cfg, delta_v: float, offsets: bool = False):
     """The compliant joints' torque rows A [k; b (; p~)] <= u over the coming servo interval.
 
     ``servo_bound.interval_rows`` at this tick's scaling and velocities ``v_S`` [rad/s],
     over ``cfg.control_dt`` [s] with the band ``delta_v`` [rad/s]: the
     PD law K e - B qdot within the torque limits from the tick to the next one, not only
-    at the tick (eq. 1's bound, extended); u = 1. With ``offset_scale`` (tau_s / tau_max
-    over the compliant joints, p = tau_s p~) the law is K (e + delta) - B qdot: the offset's
-    torque (constant over the interval) joins each row with the row's sign, and two rows
-    per joint, |p~| - delta_max tau_max / (e^ tau_s) k <= 0 (u = 0), keep
-    |delta| <= delta_max = ``cfg.reference_offset_rad``: p = K delta is linear in the
+    at the tick (eq. 1's bound, extended); u = 1. With ``offsets`` the law is
+    K (e + delta) - B qdot: the offset's torque p~ (constant over the interval) joins each
+    row with the row's sign, and two rows per joint, |p~| - (delta_max / e^) k <= 0 (u = 0),
+    keep |delta| <= delta_max = ``cfg.reference_offset_rad``: p = K delta is linear in the
     variables where delta itself (times K) would be bilinear.
     """
     A = interval_rows(
@@ -253,24 +249,14 @@ def gain_rows(scaling: GainScaling, v_S, cfg, delta_v: float, offset_scale=None)
         cfg.control_dt,
         delta_v,
     )
-    if offset_scale is None:
+    if not offsets:
         return A
     m = len(scaling.alpha)
     eye = np.eye(m)
-    r = np.diag(offset_scale)
-    c = np.diag(offset_cap(cfg.reference_offset_rad, scaling, offset_scale))
-    torque = np.hstack([A, np.vstack([r, -r, r, -r])])
+    c = np.diag(cfg.reference_offset_rad / scaling.e_hat)
+    torque = np.hstack([A, np.vstack([eye, -eye, eye, -eye])])
     bound = np.block([[-c, np.zeros((m, m)), eye], [-c, np.zeros((m, m)), -eye]])
     return np.vstack([torque, bound])
-
-
-def offset_cap(delta_max: float, scaling: GainScaling, offset_scale) -> np.ndarray:
-    """The factor c of the rows |p~| <= c k that keep |delta| <= delta_max (p = K delta).
-
-    K = tau_max / e^ k, so |tau_s p~| <= delta_max tau_max / e^ k; ``offset_scale`` is
-    tau_s / tau_max over the compliant joints.
-    """
-    return delta_max / (scaling.e_hat * np.asarray(offset_scale))
 
 
 def clipped_solution(
@@ -314,7 +300,7 @@ def clipped_solution(
             # p = K delta with |delta| <= delta_max: clipped with K (a K clipped to 0
             # leaves no offset to apply).
             reach = offset_max * K[S]
-            P[S] = np.clip(tick.tau_s[S] * xs[layout.i_p], -reach, reach)
+            P[S] = np.clip(tau_max[S] * xs[layout.i_p], -reach, reach)
         g = interval_torque_bound(K[S], B[S], e_S, v_S, *servo_interval, P[S])
         shrink = np.minimum(1.0, tau_max[S] / np.maximum(g, 1e-300))
         K[S] *= shrink
