@@ -256,12 +256,13 @@ def test_standard_solve_commands_the_stiff_gains_around_the_phase_posture(phase)
     np.testing.assert_array_equal(c.gains_K, [40.0, 30.0, 0.0, 0.0])  # reported: the QP's
 
 
-def test_stiff_gains_entering_rest_while_moving_stay_within_the_limits():
-    """Joint 3 (tau_max 10 N m, feed-forward -2 N m) still at -2 rad/s: the stiff B alone
-    would command 60 N m. Its gains are scaled until the command over the 5 ms interval
-    (q extrapolated at its rate) just reaches the limit; joint 1 at 0.5 rad/s keeps them."""
+def test_stiff_gains_of_a_moving_joint_in_rest_stay_within_the_limits():
+    """Joint 3 (tau_max 10 N m, feed-forward -2 N m) still at -2 rad/s in REST: the stiff B
+    alone would command 60 N m. Its gains are scaled until the command over the 5 ms
+    interval (q extrapolated at its rate) just reaches the limit; joint 1 at 0.5 rad/s
+    keeps them."""
     v = np.array([0.0, 0.5, 0.0, -2.0])
-    c = choose(True, REST, TRACK, v)
+    c = choose(True, REST, REST, v)
     h = CFG.wbqp.control_dt
     np.testing.assert_array_equal(c.K[:3], STANDARD[0][:3])
     np.testing.assert_array_equal(c.B[:3], STANDARD[1][:3])
@@ -273,6 +274,29 @@ def test_stiff_gains_entering_rest_while_moving_stay_within_the_limits():
     assert np.abs(tau).max() == pytest.approx(TAU_MAX[3], rel=1e-12)
     unscaled = c.tau_ff[3] + STANDARD[0][3] * e - STANDARD[1][3] * v[3]
     assert np.abs(unscaled).max() > 5 * TAU_MAX[3]
+
+
+def test_the_first_rest_interval_holds_the_limits_for_any_velocity_in_the_band():
+    """Entering REST (the tick after TRACK) the stiff gains are bounded over the adaptive
+    rows' velocity band: along random velocity paths within +-servo_velocity_jump of the
+    tick's (jumps included), integrated on a 0.1 ms grid, every joint's command
+    tau_ff + K e(s) - B qdot(s) stays within its limit; the next REST tick, the robot
+    still, gets the stiff gains whole."""
+    rng = np.random.default_rng(3)
+    v = np.array([0.0, 0.5, 0.0, -2.0])
+    c = choose(True, REST, TRACK, v)
+    band, h, ds = CFG.wbqp.servo_velocity_jump, CFG.wbqp.control_dt, 1e-4
+    s = np.arange(0.0, h + ds / 2, ds)
+    assert np.all(c.K <= STANDARD[0]) and np.all(c.K < STANDARD[0])  # every joint scaled
+    for _ in range(300):
+        dv = np.clip(np.cumsum(rng.normal(0, 1.0, (len(s), 4)), axis=0), -band, band)
+        dv[0] = 0.0
+        qdot = v + dv
+        q_moved = np.vstack([np.zeros(4), np.cumsum(qdot[:-1] * ds, axis=0)])
+        tau = c.tau_ff + c.K * (ANCHOR.q - (ANCHOR.q + q_moved)) - c.B * qdot
+        assert np.all(np.abs(tau) <= TAU_MAX + 1e-9)
+    still = choose(True, REST, REST)
+    np.testing.assert_array_equal(still.K, STANDARD[0])
 
 
 @pytest.mark.parametrize("phase", [IMPACT, TRACK])

@@ -383,7 +383,8 @@ def servo_choice(
         posture gains of the QP). The stiff gains are scaled down per joint, only as far
         as keeping the commanded torque within the limits over the coming interval needs
         (:func:`~fallctl.maths.wbqp.servo_bound.fixed_gain_scale`: a joint still moving
-        fast when REST starts); a still robot gets them whole.
+        fast when REST starts; on REST's first tick over the velocity band
+        ``wbqp.servo_velocity_jump`` too); a still robot gets them whole after it.
         Failed, adaptive, with no adaptive command before: the compliant
         fallback gains around q_impact. Failed otherwise: hold the last command.
     """
@@ -402,7 +403,12 @@ def servo_choice(
             K0, B0 = standard_gains
             e = np.asarray(plan.tasks.q_ref) - np.asarray(q_joints)
             h = config.wbqp.control_dt
-            c = fixed_gain_scale(K0, B0, e, v_joints, result.tau, tau_max, h)
+            # The first interval of REST (the tick after an adaptive one) is bounded over
+            # the adaptive rows' velocity band: the stiff servo takes over a torque the
+            # adaptive law held, and the joint's velocity can change within it.
+            entering = previous_phase in (IMPACT, TRACK)
+            band = config.wbqp.servo_velocity_jump if entering else 0.0
+            c = fixed_gain_scale(K0, B0, e, v_joints, result.tau, tau_max, h, band)
             command = (plan.tasks.q_ref, K0 * c, B0 * c, result.tau)
         return ServoChoice(SOLVED, *command, result.K, result.B, result.tau)
     if plan.adaptive and previous_phase not in (IMPACT, TRACK):

@@ -121,7 +121,7 @@ def interval_torque_bound(K, B, e, qdot, h: float, delta_v: float, p=0.0) -> np.
     return np.maximum(at_tick, at_end)
 
 
-def fixed_gain_scale(K, B, e, qdot, tau_ff, tau_max, h: float) -> np.ndarray:
+def fixed_gain_scale(K, B, e, qdot, tau_ff, tau_max, h: float, delta_v=0.0) -> np.ndarray:
     r"""The factor c in [0, 1] per joint that keeps fixed servo gains within the limits.
 
     The standard mode (PRE, REST) commands fixed stiff gains (K, B) around its posture
@@ -140,10 +140,33 @@ def fixed_gain_scale(K, B, e, qdot, tau_ff, tau_max, h: float) -> np.ndarray:
     adaptive-mpc); c is 1 whenever the robot is still, so the rest posture is held as
     stiffly as before. ``K`` [N m/rad], ``B`` [N m s/rad], ``e`` [rad], ``qdot``
     [rad/s], ``tau_ff`` and ``tau_max`` [N m] over the joints; ``h`` [s].
+
+    ``delta_v`` [rad/s] (scalar or per joint), the velocity band of the adaptive rows: the
+    bound then holds for any velocity within delta_v of the tick's over the interval,
+    |P(s)| <= |P_0(s)| + B delta_v (+ K delta_v h at s = h), and c <= (tau_max - |tau_ff|)
+    / (|P_0(s)| + those terms). For the first interval of REST, when the stiff servo
+    takes over the torque the adaptive law held and the joint's velocity changes within
+    the interval more than its tick value says: the largest peak of the 200 falls of
+    campaigns/wall_mc.yaml with reference offsets (``WbqpConfig.reference_offset_rad``
+    0.5), 1.25 tau_max on a hip, rose from 0.39 to 1.25 tau_max within the first 4 ms of
+    REST. With the band there: falls within the limits 190 -> 195 and within 1.1x
+    199 -> 198 (largest 1.25 -> 1.13) with offsets, 195 -> 196 and 200 both (1.10) without;
+    no rest gained or lost either way.
     """
     K, B, e, qdot = (np.asarray(a, float) for a in (K, B, e, qdot))
     tau_ff, tau_max = np.asarray(tau_ff, float), np.asarray(tau_max, float)
     c = np.ones(np.broadcast(K, e).shape)
+    band = np.broadcast_to(np.asarray(delta_v, float), c.shape)
+    if np.any(band > 0.0):
+        room = np.maximum(tau_max - np.abs(tau_ff), 0.0)
+        for P, extra in (
+            (K * e - B * qdot, B * band),
+            (K * (e - qdot * h) - B * qdot, K * band * h + B * band),
+        ):
+            size = np.abs(P) + extra
+            moving = size > 0
+            c[moving] = np.minimum(c[moving], room[moving] / size[moving])
+        return c
     for P in (K * e - B * qdot, K * (e - qdot * h) - B * qdot):
         moving = P != 0
         room = np.maximum(tau_max - np.sign(P) * tau_ff, 0.0)
