@@ -193,12 +193,13 @@ def solve_result(success: bool) -> WbqpResult:
     )
 
 
-def choose(success, phase, previous_phase, v=None):
-    """servo_choice at the phase's own posture (no position error), joint rates ``v``."""
+def choose(success, phase, previous_phase, v=None, result=None):
+    """servo_choice at the phase's own posture (no position error), joint rates ``v``,
+    after ``result`` (default: :func:`solve_result` of ``success``)."""
     v = np.zeros(4) if v is None else v
     posture = {PRE: Q_INIT, REST: ANCHOR.q}.get(phase, Q_IMPACT)
     return servo_choice(
-        solve_result(success),
+        solve_result(success) if result is None else result,
         tasks_of(phase, com_ref=PLAN_REF),
         previous_phase,
         q_impact=Q_IMPACT,
@@ -227,18 +228,7 @@ def test_reference_offsets_move_the_servo_reference_by_offset_over_k():
     its law K (q_ref - q) - B qdot is the QP's K e - B qdot + P; a joint with K = 0 keeps
     q_impact (the QP gives it no offset)."""
     result = dataclasses.replace(solve_result(True), offset=np.array([8.0, -3.0, 0.0, 0.0]))
-    c = servo_choice(
-        result,
-        tasks_of(TRACK, com_ref=PLAN_REF),
-        IMPACT,
-        q_impact=Q_IMPACT,
-        compliant=COMPLIANT,
-        standard_gains=STANDARD,
-        tau_max=TAU_MAX,
-        config=CFG,
-        q_joints=Q_IMPACT,
-        v_joints=np.zeros(4),
-    )
+    c = choose(True, TRACK, IMPACT, result=result)
     np.testing.assert_allclose(c.q_ref, Q_IMPACT + np.array([8.0 / 40.0, -3.0 / 30.0, 0, 0]))
     q, v = Q_IMPACT - 0.01, np.full(4, 0.2)
     law = c.K * (c.q_ref - q) - c.B * v
