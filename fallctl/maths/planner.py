@@ -144,7 +144,7 @@ class ReducedModelPlanner:
 
     @property
     def n_solver_fallbacks(self) -> int:
-        """DAQP solves redone by the reference solver: LMPC (OSQP) and FDQP (Clarabel)."""
+        """DAQP solves redone by the reference solver: LMPC (OSQP), FDQP (Clp, Clarabel)."""
         return self.lmpcs.n_solver_fallbacks + self.fdqp.n_solver_fallbacks
 
     def limb_polytope(

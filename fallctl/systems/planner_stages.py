@@ -197,7 +197,7 @@ class LmpcSystem(LeafSystem):
         )
         out["planner_overrun_holds"] = s.n_overrun_holds
         # Solves DAQP could not finish, redone by the reference solver (OSQP for the
-        # LMPC, Clarabel for the FDQP's balance QP); the planner is one per run.
+        # LMPC, Clp and Clarabel for the FDQP's two stages); the planner is one per run.
         out["planner_solver_fallbacks"] = self._planner.n_solver_fallbacks
         return out
 
