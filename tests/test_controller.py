@@ -193,7 +193,7 @@ def solve_result(success: bool) -> WbqpResult:
     )
 
 
-def choose(success, phase, previous_phase, v=None, result=None):
+def choose(success, phase, previous_phase, v=None, result=None, rest_elapsed=None):
     """servo_choice at the phase's own posture (no position error), joint rates ``v``,
     after ``result`` (default: :func:`solve_result` of ``success``)."""
     v = np.zeros(4) if v is None else v
@@ -209,6 +209,7 @@ def choose(success, phase, previous_phase, v=None, result=None):
         config=CFG,
         q_joints=posture,
         v_joints=v,
+        rest_elapsed_s=rest_elapsed,
     )
 
 
@@ -285,7 +286,11 @@ def test_the_first_rest_interval_holds_the_limits_for_any_velocity_in_the_band()
         q_moved = np.vstack([np.zeros(4), np.cumsum(qdot[:-1] * ds, axis=0)])
         tau = c.tau_ff + c.K * (ANCHOR.q - (ANCHOR.q + q_moved)) - c.B * qdot
         assert np.all(np.abs(tau) <= TAU_MAX + 1e-9)
-    still = choose(True, REST, REST)
+    # The band lasts rest_band_s: a later REST tick inside it is bounded the same way, the
+    # first one after it, the robot still, gets the stiff gains whole.
+    inside = choose(True, REST, REST, v, rest_elapsed=CFG.rest_band_s - CFG.wbqp.control_dt)
+    np.testing.assert_array_equal(inside.K, c.K)
+    still = choose(True, REST, REST, rest_elapsed=CFG.rest_band_s)
     np.testing.assert_array_equal(still.K, STANDARD[0])
 
 

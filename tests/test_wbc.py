@@ -163,10 +163,13 @@ def test_without_planner_rest_starts_on_the_com_speed(setup):
     np.testing.assert_array_equal(state.rest.s, snap.com)
     # The rest posture is the posture of the stop, held with the stiff gains.
     np.testing.assert_array_equal(command.q_ref, robot.joint_positions(slow.q))
-    # REST's first tick bounds the stiff gains over the velocity band (a joint's velocity
-    # may change in the interval where the stiff servo takes over); the next tick, in REST
-    # already, gives them whole at this state.
+    # REST's first ticks (controller.rest_band_s) bound the stiff gains over the velocity
+    # band (a joint's velocity may change within an interval where the stiff servo takes
+    # over); the first tick after them gives them whole at this state.
     assert np.all(command.K <= K0) and np.any(command.K < K0)
+    n_band = round(ControllerConfig().rest_band_s / PERIOD_S)
+    tick(wbc, context, n_band - 1)
+    assert np.any(outputs(wbc, context)[1].K < K0)
     tick(wbc, context)
     np.testing.assert_array_equal(outputs(wbc, context)[1].K, K0)
 

@@ -88,6 +88,16 @@ class ControllerConfig:
     lost) and the strikes from 27 to 16, mostly falls going sideways along the wall (at
     0.3 m/s and more, 15 of 24 against 5), with 195 against 197 falls within the torque
     limits (largest 1.11, a wrist as REST starts).
+    ``rest_band_s`` [s]: for this long after REST starts (its first tick always), the
+    stiff gains are scaled for any joint velocity within ``wbqp.servo_velocity_jump`` of
+    the tick's over the coming interval, not only for the tick's: the stiff servo takes
+    over a torque the adaptive law held, and the joint's velocity changes within the
+    first intervals more than its tick value says. On the 200 falls of
+    campaigns/wall_mc.yaml (adaptive-mpc), the first interval only (0.005): 196 falls
+    within the torque limits against 195 without the band, no rest changed; 0.02 s: 197,
+    no rest changed. With ``wbqp.reference_offset_rad`` 0.5: 190 (no band), 195 (0.005 s,
+    largest 1.13 at the second REST tick) and 196 (0.02 s, all 200 within 1.1x, largest
+    1.09).
     """
 
     w_posture_pre: float = 1.0
@@ -105,6 +115,7 @@ class ControllerConfig:
     wbqp: WbqpConfig = field(default_factory=WbqpConfig)
     angular_momentum: bool = False
     compliant_limbs: tuple[str, ...] = LIMB_NAMES
+    rest_band_s: float = 0.02
 
 
 @dataclass(frozen=True)
@@ -345,6 +356,7 @@ def servo_choice(
     config: ControllerConfig,
     q_joints,
     v_joints,
+    rest_elapsed_s: float | None = None,
 ) -> ServoChoice:
     """The servo command after a solve of eq. 1, or the fallback when it failed.
 
@@ -369,6 +381,9 @@ def servo_choice(
         Fallback gains; its ``wbqp.control_dt`` [s] is the time a command is held.
     q_joints, v_joints : array_like
         The joints' positions [rad] and velocities [rad/s] at this tick.
+    rest_elapsed_s : float or None
+        Time since REST started [s] (0 on its first tick), None outside REST: the stiff
+        gains are bounded over the velocity band while it is below ``rest_band_s``.
 
     Returns
     -------
@@ -403,10 +418,12 @@ def servo_choice(
             K0, B0 = standard_gains
             e = np.asarray(plan.tasks.q_ref) - np.asarray(q_joints)
             h = config.wbqp.control_dt
-            # The first interval of REST (the tick after an adaptive one) is bounded over
-            # the adaptive rows' velocity band: the stiff servo takes over a torque the
-            # adaptive law held, and the joint's velocity can change within it.
-            entering = previous_phase in (IMPACT, TRACK)
+            # REST's first intervals are bounded over the adaptive rows' velocity band:
+            # the stiff servo takes over a torque the adaptive law held, and the joint's
+            # velocity can change within an interval more than its tick value says.
+            entering = previous_phase in (IMPACT, TRACK) or (
+                rest_elapsed_s is not None and rest_elapsed_s < config.rest_band_s - 1e-9
+            )
             band = config.wbqp.servo_velocity_jump if entering else 0.0
             c = fixed_gain_scale(K0, B0, e, v_joints, result.tau, tau_max, h, band)
             command = (plan.tasks.q_ref, K0 * c, B0 * c, result.tau)

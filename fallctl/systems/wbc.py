@@ -244,6 +244,7 @@ class WholeBodyController(LeafSystem):
             config=cfg,
             q_joints=q,
             v_joints=v,
+            rest_elapsed_s=None if rest is None else t - rest.t,
         )
         new = replace(
             old,
