@@ -96,3 +96,8 @@ def test_a_solve_daqp_cannot_finish_is_redone_by_the_fallback_and_counted():
     np.testing.assert_allclose(r.x, ref.GetSolution(x), atol=1e-6)
     exact = DaqpWithFallback(prog, ClarabelSolver())
     assert exact.solve().success and exact.n_fallbacks == 0
+    # Without a fallback the missed solve is returned failed (the caller holds its last
+    # answer), counted all the same.
+    alone = DaqpWithFallback(prog, None, iter_limit=1)
+    r = alone.solve()
+    assert not r.success and "IterationLimit" in r.status and alone.n_fallbacks == 1

@@ -232,8 +232,10 @@ class DaqpWithFallback:
     ----------
     prog : MathematicalProgram
         A convex QP (or LP with ``settings`` eps_prox > 0: DAQP's proximal iterations).
-    fallback : pydrake.solvers.SolverInterface
-        The solver of the missed solves.
+    fallback : pydrake.solvers.SolverInterface or None
+        The solver of the missed solves; None: a missed solve is returned as failed
+        (still counted in ``n_fallbacks``), for a caller that holds its last answer
+        rather than wait for a slower solver.
     fallback_options : SolverOptions, optional
         Its options.
     **settings
@@ -263,6 +265,8 @@ class DaqpWithFallback:
         if r.success or "Infeasible" in r.status:
             return r
         self.n_fallbacks += 1
+        if self.fallback is None:
+            return r
         result = self.fallback.Solve(self.prog, x_start, self.fallback_options)
         ok = result.is_success()
         status = f"DAQP {r.status}, then {result.get_solution_result().name}"

@@ -407,7 +407,10 @@ class WholeBodyQP:
         """
         if self.config.solver == "daqp":
             if prog.daqp is None:
-                prog.daqp = DaqpWithFallback(prog.prog, self._fallback)
+                fallback = self._fallback if self.config.daqp_miss == "clarabel" else None
+                prog.daqp = DaqpWithFallback(
+                    prog.prog, fallback, iter_limit=self.config.daqp_iter_limit
+                )
             r = prog.daqp.solve(x_start)
             return r.success, r.x if r.success else x_start, r.status
         result = self._solver.Solve(prog.prog, x_start, self._options)
