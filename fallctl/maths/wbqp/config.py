@@ -71,12 +71,17 @@ class WbqpConfig:
     interval bounded with p in it (``steps.gain_rows``); the servo gets
     q_impact + p / K. A limb whose gains the impact phase minimises to 0 gets no offset,
     so the paper's impact phase is unchanged. Measured on the 200 falls of
-    campaigns/wall_mc.yaml (adaptive-mpc, 0.5 rad): at rest without a trunk or head
-    strike 178 against 172 (8 gained, 2 lost), strikes 19 against 27, but within the
-    torque limits 190 against 195 and within 1.1x 199 against 200 (largest 1.25, a hip
-    at the entry into REST, where the stiff servo takes over the torque the offset held);
-    0.25 and 1.0 rad saved as many of the failed falls (8 and 7 of 28) with more
-    torque above the limits on them (25 and 25 of 28 within, against 27 at 0.5).
+    campaigns/reference_offsets.yaml (adaptive-mpc, 0.5 rad, this tree): at rest without a
+    trunk or head strike 175 against 172, strikes 20 against 27, 197 within the torque
+    limits both ways, all 200 within 1.1x (largest 1.09 against 1.10); with DAQP at 10000
+    iterations 178 and 19 strikes. On the first 20 falls of campaigns/g1_wall_mc.yaml:
+    13 against 3, 6 strikes against 17, 19 within 1.1x against 9, but a median of 184 QP
+    ticks per fall that DAQP misses and Clarabel redoes (10 s of wall time per 3 s fall
+    against 4 s). Before the REST band (``controller.rest_band_s``) the offsets' peaks
+    reached 1.25 at the entry into REST, where the stiff servo takes over the torque the
+    offset held. 0.25 and 1.0 rad saved as many of the default's failed falls (8 and 7 of
+    28) as 0.5 with more torque above the limits on them (25 and 25 of 28 within, against
+    27 at 0.5).
     ``solver``: "daqp" (default: a dense active-set method, exact, see
     `fallctl.maths.dense_qp`), "clarabel" (interior point through Drake, exact, 10-60x
     slower) or "osqp" (first-order, through Drake). ``eps_abs``, ``eps_rel``, ``max_iter``:
