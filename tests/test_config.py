@@ -214,6 +214,10 @@ def test_non_finite_walk_covers_nesting():
         ("controller: {compliant_limbs: [lf, lf]}", r"compliant_limbs = \['lf', 'lf'\] names"),
         ("wbqp: {reference_offset_rad: -0.1}", r"WbqpConfig.reference_offset_rad = -0.1 must"),
         ("wbqp: {daqp_miss: wait}", r"WbqpConfig.daqp_miss: unknown 'wait'"),
+        (
+            "planner: {fdqp_form: vertex}\nfdqp: {capacity: joint}",
+            r"fdqp.capacity = 'joint' needs planner.fdqp_form: hrep",
+        ),
         ("push: 3", r"push: expected a mapping"),
         ("[1, 2]", r"expected a mapping"),
         ("push: {force_N: [1}", r"not valid YAML"),

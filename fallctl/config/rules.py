@@ -181,6 +181,16 @@ def check_compliant_limbs(scenario) -> None:
         _fail(scenario, f"controller.compliant_limbs = {list(limbs)} names a limb twice")
 
 
+def check_fdqp_capacity(scenario) -> None:
+    """``fdqp.capacity: joint`` is an H-form program (the vertex form splits as eq. 24)."""
+    if scenario.fdqp.capacity == "joint" and scenario.planner.fdqp_form != "hrep":
+        _fail(
+            scenario,
+            "fdqp.capacity = 'joint' needs planner.fdqp_form: hrep (the vertex form "
+            "splits each polytope's weights as eq. 24 does)",
+        )
+
+
 RULES = (
     check_finite,
     check_signs,
@@ -190,6 +200,7 @@ RULES = (
     check_plant,
     check_derived_untouched,
     check_compliant_limbs,
+    check_fdqp_capacity,
 )
 
 

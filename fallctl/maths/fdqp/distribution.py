@@ -249,11 +249,15 @@ class ForceDistributionQP:
         """The max-k LP as written, by DAQP's proximal iterations (Clp for a miss) or Clp."""
         if self.config.lp_solver != "daqp":
             return self._clp.Solve(lp.prog)
-        if lp.daqp is None:  # once per program: its bindings read
-            lp.daqp = DaqpWithFallback(lp.prog, self._clp, eps_prox=LP_EPS_PROX)
-        before = lp.daqp.n_fallbacks
-        res = ResultView(lp.daqp.solve())
-        self.n_solver_fallbacks += lp.daqp.n_fallbacks - before
+        return self._daqp(lp, self._clp, None, eps_prox=LP_EPS_PROX)
+
+    def _daqp(self, program, fallback, fallback_options, **settings) -> ResultView:
+        """A DAQP solve of ``program`` (its reader made once), its misses counted."""
+        if program.daqp is None:  # once per program: its bindings read
+            program.daqp = DaqpWithFallback(program.prog, fallback, fallback_options, **settings)
+        before = program.daqp.n_fallbacks
+        res = ResultView(program.daqp.solve())
+        self.n_solver_fallbacks += program.daqp.n_fallbacks - before
         return res
 
     def _balance(self, qp, inputs, scales, pairs, hard):
@@ -261,11 +265,7 @@ class ForceDistributionQP:
         s_g, s_a, k_lb = scales
         qp.write(inputs, s_g, s_a, k_lb, self.config.k_max, pairs, hard=hard)
         if self.config.qp_solver == "daqp":
-            if qp.daqp is None:  # once per program: its bindings read
-                qp.daqp = DaqpWithFallback(qp.prog, self._clarabel, self._options)
-            before = qp.daqp.n_fallbacks
-            res = ResultView(qp.daqp.solve())
-            self.n_solver_fallbacks += qp.daqp.n_fallbacks - before
+            res = self._daqp(qp, self._clarabel, self._options)
             if res.is_success() or res.infeasible:
                 return res
         else:

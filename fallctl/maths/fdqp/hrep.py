@@ -90,7 +90,7 @@ class HrepProgram:
         The limb's total force in its polytope, G_c (f_g,c + f_a,c) <= h_c, in place of
         eq. 24's split f_g,c in lambda_c P_c, f_a,c in mu_c P_c (``FdqpConfig.capacity``):
         the first block of facet rows holds it, the second is left 0 <= 0, and lambda, mu
-        (in no row then) go to 0.
+        (then in no facet row) are unused: :meth:`unpack` reports them as NaN.
     """
 
     def __init__(

@@ -49,17 +49,18 @@ class WbqpConfig:
     method's promise; 0 keeps one band for every joint (the runs before, bit for bit). ``qddot_max``
     [rad/s^2] bounds joint accelerations, ``force_max`` [N] each generator weight.
     ``daqp_miss``: what a tick does when DAQP cannot finish (iteration limit, cycling):
-    "clarabel" (default) redoes it with Clarabel, exact but slow on the programs DAQP
-    misses (0.2-0.5 s per tick on the G1 with reference offsets, whose failing programs
-    have Hessians of condition ~6e11); "hold" reports the tick failed, and the controller
-    holds its last command (``controller.servo_choice``), as a real-time loop whose solver
-    missed its deadline would; both count the misses (``qp_solver_fallbacks``). On the
-    G1's fall s0000 of campaigns/g1_wall_mc.yaml with reference offsets, "hold" held 99
-    ticks and the fall ended with strikes at 4.8x a wrist's limit, where "clarabel" came
-    to rest within the limits. ``daqp_iter_limit``: DAQP's iterations before a miss. The
-    misses run to it: 10000 took 200 ms of a failing G1 program (1000: 13 ms, 100:
-    1.7 ms), and the G1 fall above took 29-46 s of wall time for 3 s at 10000, 8.5 s at
-    1000 (158 misses, every one redone by Clarabel, the largest tick 57 ms).
+    "clarabel" (default) redoes it with Clarabel (exact; on the G1 with reference offsets,
+    whose failing programs have Hessians of condition ~6e11, a miss took 0.2-0.5 s with
+    DAQP at 10000 iterations, most of it DAQP's own); "hold" reports the tick failed, and
+    the controller holds its last command (``controller.servo_choice``), as a real-time
+    loop whose solver missed its deadline would; both count the misses
+    (``qp_solver_fallbacks``). On the G1's fall s0000 of campaigns/g1_wall_mc.yaml with
+    reference offsets, "hold" held 99 ticks and the fall ended with strikes at 4.8x a
+    wrist's limit, where "clarabel" came to rest within the limits.
+    ``daqp_iter_limit``: DAQP's iterations before a miss. The misses run to it: 10000 took
+    200 ms of a failing G1 program (1000: 13 ms, 100: 1.7 ms), and the G1 fall above took
+    29-46 s of wall time for 3 s at 10000, 8.5 s at 1000 (158 misses, every one redone by
+    Clarabel, the largest tick 57 ms).
     ``reference_offset_rad`` [rad]: fallctl's departure from eq. 1, off by default (0, the
     paper: the PD law about the fixed posture at impact, tau = K (q_impact - q) - B qdot).
     A positive value lets each compliant joint's servo reference move by delta,

@@ -76,6 +76,7 @@ from fallctl.maths.wbqp.steps import (
     gain_rows,
     gain_scaling,
     generalized_force_map,
+    offset_cap,
     quadratic_cost,
     torque_map,
     torque_scale,
@@ -366,7 +367,7 @@ class WholeBodyQP:
         gain_ub = None
         if tick.scaling is not None:
             k_ub = self.K_max / tick.scaling.sigma_K
-            p_ub = self.config.reference_offset_rad / tick.scaling.e_hat * k_ub
+            p_ub = offset_cap(self.config.reference_offset_rad, tick.scaling) * k_ub
             gain_ub = (k_ub, self.B_max / tick.scaling.sigma_B, p_ub)
         prog.update_rows(
             self.joint_v_index,

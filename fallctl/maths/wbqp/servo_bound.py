@@ -144,14 +144,12 @@ def fixed_gain_scale(K, B, e, qdot, tau_ff, tau_max, h: float, delta_v=0.0) -> n
     ``delta_v`` [rad/s] (scalar or per joint), the velocity band of the adaptive rows: the
     bound then holds for any velocity within delta_v of the tick's over the interval,
     |P(s)| <= |P_0(s)| + B delta_v (+ K delta_v h at s = h), and c <= (tau_max - |tau_ff|)
-    / (|P_0(s)| + those terms). For the first interval of REST, when the stiff servo
-    takes over the torque the adaptive law held and the joint's velocity changes within
-    the interval more than its tick value says: the largest peak of the 200 falls of
-    campaigns/wall_mc.yaml with reference offsets (``WbqpConfig.reference_offset_rad``
-    0.5), 1.25 tau_max on a hip, rose from 0.39 to 1.25 tau_max within the first 4 ms of
-    REST. With the band there: falls within the limits 190 -> 195 and within 1.1x
-    199 -> 198 (largest 1.25 -> 1.13) with offsets, 195 -> 196 and 200 both (1.10) without;
-    no rest gained or lost either way.
+    / (|P_0(s)| + those terms). For REST's first intervals (``controller.rest_band_s``,
+    where the figures are), when the stiff servo takes over the torque the adaptive law
+    held and the joint's velocity changes within an interval more than its tick value
+    says: the largest peak of the 200 falls of campaigns/wall_mc.yaml with reference
+    offsets (``WbqpConfig.reference_offset_rad`` 0.5), 1.25 tau_max on a hip, rose from
+    0.39 to 1.25 tau_max within the first 4 ms of REST.
     """
     K, B, e, qdot = (np.asarray(a, float) for a in (K, B, e, qdot))
     tau_ff, tau_max = np.asarray(tau_ff, float), np.asarray(tau_max, float)

@@ -253,10 +253,18 @@ def gain_rows(scaling: GainScaling, v_S, cfg, delta_v: float, offsets: bool = Fa
         return A
     m = len(scaling.alpha)
     eye = np.eye(m)
-    c = np.diag(cfg.reference_offset_rad / scaling.e_hat)
+    c = np.diag(offset_cap(cfg.reference_offset_rad, scaling))
     torque = np.hstack([A, np.vstack([eye, -eye, eye, -eye])])
     bound = np.block([[-c, np.zeros((m, m)), eye], [-c, np.zeros((m, m)), -eye]])
     return np.vstack([torque, bound])
+
+
+def offset_cap(delta_max: float, scaling: GainScaling) -> np.ndarray:
+    """The factor c of |p~| <= c k that keeps |delta| <= delta_max (p = K delta = tau_max p~).
+
+    K = tau_max / e^ k, so |tau_max p~| <= delta_max tau_max / e^ k: c = delta_max / e^.
+    """
+    return delta_max / scaling.e_hat
 
 
 def clipped_solution(
