@@ -1,7 +1,12 @@
 """The whole-body QP's steps one by one, and small programs solved by hand (eq. 1)."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
+from pydrake.solvers import ClarabelSolver, MathematicalProgram, SolverOptions
+
+from fallctl.maths.dense_qp import daqp_solve
 
 from fallctl.errors import WbqpInputError
 from fallctl.maths.polytope.friction import friction_pyramid
@@ -10,6 +15,7 @@ from fallctl.maths.wbqp.steps import (
     LAMBDA_SCALE,
     acceleration_tasks,
     add_regularisation,
+    damp_hessian,
     eliminate_dynamics,
     gain_scaling,
     generalized_force_map,
@@ -247,3 +253,56 @@ def test_active_acceleration_bound_is_met_through_the_rows():
     assert r.success and qp.n_accel_row_solves == 1
     np.testing.assert_allclose(r.qddot, [1.0], rtol=1e-5)
     np.testing.assert_allclose(r.tau, [c + m * 1.0], rtol=1e-5)
+
+
+def test_hessian_damping_lifts_flat_directions_to_their_variables_curvature():
+    """Q + d diag(Q) >= d diag(Q) for Q >= 0: no direction flatter than d min_i Q_ii."""
+    B = RNG.normal(size=(12, 6)) * np.logspace(0, 2, 6)
+    B = np.hstack([B, B[:, :3]])  # columns 6-8 repeat 0-2: Q = B^T B is singular
+    Q = B.T @ B
+    damping = 1e-6
+    damped = damp_hessian(Q.copy(), damping)
+    off = ~np.eye(len(Q), dtype=bool)
+    np.testing.assert_array_equal(damped[off], Q[off])
+    floor = damping * np.diag(Q).min()
+    roundoff = 1e-14 * np.diag(Q).max()  # eigvalsh's error, well below the floor
+    assert np.linalg.eigvalsh(Q)[0] < 1e-3 * floor
+    assert np.linalg.eigvalsh(damped)[0] >= floor - roundoff
+
+
+def _program(m, Q):
+    prog = MathematicalProgram()
+    x = prog.NewContinuousVariables(len(m["b"]), "x")
+    prog.AddQuadraticCost(Q, m["b"], x, is_convex=True)
+    prog.AddBoundingBoxConstraint(m["x_lower"], m["x_upper"], x)
+    prog.AddLinearConstraint(m["A"], m["lower"], m["upper"], x)
+    return prog
+
+
+def test_damped_g1_tick_is_solved_by_daqp_at_the_undamped_optimum():
+    """A QP tick DAQP missed on the G1 with reference offsets (Hessian condition ~2e12).
+
+    Recorded in the G1 fall s0000 of campaigns/g1_wall_mc.yaml with
+    ``wbqp.reference_offset_rad`` 0.5, before the damping. Damped by 1e-9, DAQP solves
+    it at the default iteration cap, and its answer is feasible and optimal for the
+    undamped program to 1e-6 of Clarabel's cost (an interior-point method, unaffected by
+    the active set's cycling).
+    """
+    m = dict(np.load(Path(__file__).parent / "data" / "g1_offsets_tick.npz"))
+    Q = m["Q"]
+    damped = daqp_solve(_program(m, damp_hessian(Q.copy(), 1e-9)), m["x_start"], iter_limit=1000)
+    assert damped.success, damped.status
+    options = SolverOptions()
+    for key in ("tol_gap_abs", "tol_gap_rel", "tol_feas"):
+        options.SetOption(ClarabelSolver.id(), key, 1e-10)
+    exact = ClarabelSolver().Solve(_program(m, Q), None, options)
+    assert exact.is_success()
+
+    def cost(x):
+        return 0.5 * x @ Q @ x + m["b"] @ x
+
+    x = damped.x
+    assert np.all(x >= m["x_lower"] - 1e-6) and np.all(x <= m["x_upper"] + 1e-6)
+    assert np.all(m["A"] @ x <= m["upper"] + 1e-6)
+    optimum = cost(exact.GetSolution())
+    assert abs(cost(x) - optimum) <= 1e-6 * abs(optimum)

@@ -72,6 +72,7 @@ from fallctl.maths.wbqp.steps import (
     acceleration_tasks,
     add_regularisation,
     clipped_solution,
+    damp_hessian,
     eliminate_dynamics,
     gain_rows,
     gain_scaling,
@@ -339,6 +340,7 @@ class WholeBodyQP:
         add_regularisation(
             Q, layout, tau_of_x, self.tau_max, weights, scaling, self.K_max, self.B_max
         )
+        damp_hessian(Q, cfg.hessian_damping)
         rows = None
         if scaling is not None:
             rows = gain_rows(scaling, v_S, cfg, self._band(tasks), layout.n_offset > 0)

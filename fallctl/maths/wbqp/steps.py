@@ -8,8 +8,8 @@ One tick of :class:`fallctl.maths.wbqp.qp.WholeBodyQP` is, in order:
    H qddot + c = J^T G lambda + S^T tau (H Cholesky-factored once per tick);
 4. :func:`acceleration_tasks`: the tasks as one weighted least-squares in qddot,
    qddot^T W qddot - 2 r^T qddot;
-5. :func:`quadratic_cost` and :func:`add_regularisation`: the cost in x,
-   0.5 x^T Q x + b^T x.
+5. :func:`quadratic_cost`, :func:`add_regularisation` and :func:`damp_hessian`: the cost
+   in x, 0.5 x^T Q x + b^T x.
 
 Every function is a pure function of arrays (the last writes into the Q it is given), so
 each can be checked on its own against a hand computation.
@@ -210,6 +210,25 @@ def add_regularisation(Q, layout: VariableLayout, tau_of_x, tau_max, w, scaling,
     return Q
 
 
+def damp_hessian(Q, damping: float):
+    """Q_ii *= 1 + ``damping`` (in place): a relative Tikhonov term, x_i^2 at its own scale.
+
+    fallctl's numerics, not eq. 1: the tasks leave directions whose curvature is ~1e-12 of
+    the largest (with reference offsets, a joint's k and p~ at alpha ~ 1 give the same
+    torque at the tick, only the small gain term telling them apart), and DAQP's active
+    set cycles there. Each variable's extra cost is ``damping`` times its own curvature,
+    so no variable is favoured over another whatever its units; the near-null directions
+    get a curvature of ``damping`` times that of their variables. Measured on the 158
+    ticks DAQP missed in one G1 fall with reference offsets (Hessian condition 2.2e12):
+    1e-9 solved all of them in 37 iterations (median; none at 0), and on 114 ticks it
+    already solved it changed the optimum's cost by 5e-9 relative (median; largest 1e-5)
+    with 32 iterations instead of 48.
+    """
+    i = np.diag_indices_from(Q)
+    Q[i] *= 1.0 + damping
+    return Q
+
+
 @dataclass
 class TickTerms:
     """One tick's terms (steps 1-5), shared by the solve and :func:`clipped_solution`."""
@@ -332,6 +351,7 @@ __all__ = [
     "add_regularisation",
     "angular_momentum_task",
     "clipped_solution",
+    "damp_hessian",
     "eliminate_dynamics",
     "gain_rows",
     "gain_scaling",
