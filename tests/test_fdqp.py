@@ -12,6 +12,7 @@ from scipy.optimize import linprog
 from scipy.spatial import ConvexHull
 
 from fallctl.errors import ModelError, NonFiniteInputError, ScenarioError
+from fallctl.maths.dense_qp import program_matrices
 from fallctl.maths.fdqp.distribution import (
     FdqpConfig,
     ForceDistributionQP,
@@ -474,3 +475,25 @@ def test_input_and_config_errors():
     r = ForceDistributionQP().solve(wall_case(), M, SDOT0)
     with pytest.raises(ValueError):
         r.g_c["lf"][0] = 1.0  # results are read-only
+
+
+@pytest.mark.parametrize("capacity", ["split", "joint"])
+@pytest.mark.parametrize("with_moments", [False, True])
+def test_hrep_programs_hand_daqp_their_own_qp_to_the_bit(capacity, with_moments):
+    """DAQP solves each H-form program's matrices as written, not a read-back: the same."""
+    qp = ForceDistributionQP(FdqpConfig(capacity=capacity))
+    for case in sorted(HREP_CASES):
+        V, sdot0 = HREP_CASES[case]
+        extra = {}
+        if with_moments:
+            points = {c: np.array([0.4 if c.endswith("h") else 0.0, 0.0, -0.5]) for c in V}
+            extra = dict(contact_points=points, com=np.zeros(3), L0=np.array([0.0, 1.0, 0.0]))
+        qp.solve_hrep(halfspaces(V), M, sdot0, **extra)
+        programs = [p for form in qp._forms.values() for p in form[2:4] if p is not None]
+        assert programs and all(p.matrices is not None for p in programs)
+        for program in programs:
+            read = program_matrices(program.prog)
+            for field in ("Q", "b", "x_lower", "x_upper", "A", "lower", "upper"):
+                np.testing.assert_array_equal(
+                    getattr(program.matrices, field), getattr(read, field), f"{case} {field}"
+                )

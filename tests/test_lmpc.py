@@ -6,7 +6,8 @@ import scipy.linalg
 from pydrake.solvers import ClarabelSolver, MathematicalProgram, SolverOptions
 
 from fallctl.errors import ScenarioError
-from fallctl.maths.lmpc.limb import LimbMpc, LimbProblem, LmpcConfig
+from fallctl.maths.dense_qp import program_matrices
+from fallctl.maths.lmpc.limb import LimbMpc, LimbProblem, LmpcConfig, check_problem
 from fallctl.maths.lmpc.multi import LimbMpcSet, StackedLmpc
 from fallctl.maths.lmpc.preview import PreviewShapeError, PreviewSystem, get_preview_system
 from fallctl.maths.lmpc.terms import (
@@ -356,3 +357,18 @@ def test_closed_loop_with_terminal_cost_is_slower_but_stops():
     print(f"\nterminal cost: |sdot| < 1 cm/s after {t_stop} s, CoM travel {travel:.3f} m")
     assert t_stop is not None and t_stop > 0.5  # brakes on a time constant ~ N T
     assert all(r.success for r in results)
+
+
+@pytest.mark.parametrize("row_capacity", [0, 64])
+def test_update_returns_the_programs_qp_to_the_bit(row_capacity):
+    """DAQP solves the matrices update() returns instead of reading the program back."""
+    rng = np.random.default_rng(3)
+    mpc = LimbMpc(39.0, LmpcConfig(row_capacity=row_capacity), limb="lh")
+    for m in (30, 42, 30):  # row counts change between solves, as the polytopes do
+        G, h = rng.normal(size=(m, 3)), rng.uniform(100.0, 500.0, m)
+        problem, _ = check_problem(
+            LimbProblem("lh", rng.normal(size=3), rng.normal(size=3), rng.normal(size=3), G, h)
+        )
+        written, read = mpc.update(problem), program_matrices(mpc.program)
+        for field in ("Q", "b", "x_lower", "x_upper", "A", "lower", "upper"):
+            np.testing.assert_array_equal(getattr(written, field), getattr(read, field), field)

@@ -7,6 +7,7 @@ import pytest
 from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 
+from fallctl.maths.dense_qp import program_matrices
 from fallctl.maths.wbqp.qp import ContactPoint, Tasks, WholeBodyQP
 from fallctl.maths.wbqp.servo_bound import interval_torque_bound
 from fallctl.model.hrp4_class import ROBOT
@@ -214,3 +215,21 @@ def test_daqp_and_clarabel_give_the_same_solution(setup, adaptive):
     com_acc = [snap.J_com @ r.qddot + snap.Jdot_v_com for r in (a, b)]
     np.testing.assert_allclose(com_acc[0], com_acc[1], atol=1e-3)  # [m/s^2]
     np.testing.assert_allclose(a.tau, b.tau, atol=1e-3 * robot.tau_max.max())
+
+
+@pytest.mark.parametrize("offsets", [0.0, 0.5])
+@pytest.mark.parametrize("adaptive", [False, True])
+def test_program_hands_daqp_its_own_qp_to_the_bit(setup, adaptive, offsets):
+    """DAQP solves the matrices each tick wrote, not a read-back of the program: the same."""
+    robot, snap, qp, points, _, compliant = setup
+    H_diag = np.diag(snap.H)[robot.v_index]
+    cfg = dataclasses.replace(qp.config, reference_offset_rad=offsets)
+    wbqp = WholeBodyQP(qp.nv, qp.joint_v_index, qp.tau_max, compliant, H_diag, 10, cfg)
+    r, _, _, _ = solve((robot, snap, wbqp, points, None, compliant), adaptive)
+    assert r.success
+    programs = list(wbqp._programs.values())
+    assert programs and all(p.matrices is not None for p in programs)
+    for program in programs:
+        read = program_matrices(program.prog)
+        for field in ("Q", "b", "x_lower", "x_upper", "A", "lower", "upper"):
+            np.testing.assert_array_equal(getattr(program.matrices, field), getattr(read, field))

@@ -255,8 +255,8 @@ def test_active_acceleration_bound_is_met_through_the_rows():
     np.testing.assert_allclose(r.tau, [c + m * 1.0], rtol=1e-5)
 
 
-def test_hessian_damping_lifts_flat_directions_to_their_variables_curvature():
-    """Q + d diag(Q) >= d diag(Q) for Q >= 0: no direction flatter than d min_i Q_ii."""
+def test_hessian_damping_bounds_the_condition_number():
+    """Q + d max(Q_ii) I for Q >= 0: no eigenvalue below d max(Q_ii), none moved above by more."""
     B = RNG.normal(size=(12, 6)) * np.logspace(0, 2, 6)
     B = np.hstack([B, B[:, :3]])  # columns 6-8 repeat 0-2: Q = B^T B is singular
     Q = B.T @ B
@@ -264,10 +264,11 @@ def test_hessian_damping_lifts_flat_directions_to_their_variables_curvature():
     damped = damp_hessian(Q.copy(), damping)
     off = ~np.eye(len(Q), dtype=bool)
     np.testing.assert_array_equal(damped[off], Q[off])
-    floor = damping * np.diag(Q).min()
+    floor = damping * np.diag(Q).max()
     roundoff = 1e-14 * np.diag(Q).max()  # eigvalsh's error, well below the floor
-    assert np.linalg.eigvalsh(Q)[0] < 1e-3 * floor
-    assert np.linalg.eigvalsh(damped)[0] >= floor - roundoff
+    before, after = np.linalg.eigvalsh(Q), np.linalg.eigvalsh(damped)
+    assert before[0] < 1e-3 * floor
+    np.testing.assert_allclose(after, before + floor, atol=roundoff)  # a shift by d max I
 
 
 def _program(m, Q):
@@ -283,14 +284,16 @@ def test_damped_g1_tick_is_solved_by_daqp_at_the_undamped_optimum():
     """A QP tick DAQP missed on the G1 with reference offsets (Hessian condition ~2e12).
 
     Recorded in the G1 fall s0000 of campaigns/g1_wall_mc.yaml with
-    ``wbqp.reference_offset_rad`` 0.5, before the damping. Damped by 1e-9, DAQP solves
-    it at the default iteration cap, and its answer is feasible and optimal for the
+    ``wbqp.reference_offset_rad`` 0.5, before the damping. Damped by the default 1e-10,
+    DAQP solves it at the default iteration cap, and its answer is feasible and optimal for the
     undamped program to 1e-6 of Clarabel's cost (an interior-point method, unaffected by
     the active set's cycling).
     """
     m = dict(np.load(Path(__file__).parent / "data" / "g1_offsets_tick.npz"))
     Q = m["Q"]
-    damped = daqp_solve(_program(m, damp_hessian(Q.copy(), 1e-9)), m["x_start"], iter_limit=1000)
+    undamped = daqp_solve(_program(m, Q), m["x_start"], iter_limit=1000)
+    assert not undamped.success  # the miss this damping is for
+    damped = daqp_solve(_program(m, damp_hessian(Q.copy(), 1e-10)), m["x_start"], iter_limit=1000)
     assert damped.success, damped.status
     options = SolverOptions()
     for key in ("tol_gap_abs", "tol_gap_rel", "tol_feas"):

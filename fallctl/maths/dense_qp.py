@@ -180,17 +180,19 @@ def program_matrices(prog: MathematicalProgram) -> QpMatrices:
 
 
 def daqp_solve(
-    prog: MathematicalProgram | ProgramReader, x_start=None, **settings
+    prog: MathematicalProgram | ProgramReader | QpMatrices, x_start=None, **settings
 ) -> DenseQpResult:
     """Solve the convex QP ``prog`` with DAQP, warm-started at ``x_start``.
 
-    ``prog``: the program, or a :class:`ProgramReader` of it kept across solves (a program
-    solved every tick). ``settings`` go to DAQP (e.g. ``primal_tol``, ``iter_limit``). A
-    failed solve is a result (``success`` False, ``status`` the exit's name), never an
-    exception.
+    ``prog``: the program, a :class:`ProgramReader` of it kept across solves (a program
+    solved every tick), or its matrices. ``settings`` go to DAQP (e.g. ``primal_tol``,
+    ``iter_limit``). A failed solve is a result (``success`` False, ``status`` the exit's
+    name), never an exception.
     """
-    reader = prog if isinstance(prog, ProgramReader) else ProgramReader(prog)
-    m = reader.matrices()
+    if isinstance(prog, QpMatrices):
+        m = prog
+    else:
+        m = (prog if isinstance(prog, ProgramReader) else ProgramReader(prog)).matrices()
     # np.clip's wrapper costs ~10 us a call: clip in place with the two ufuncs.
     upper = np.concatenate([m.x_upper, m.upper])
     lower = np.concatenate([m.x_lower, m.lower])
@@ -256,12 +258,19 @@ class DaqpWithFallback:
         self.n_solves = 0
         self.n_fallbacks = 0
 
-    def solve(self, x_start=None) -> DenseQpResult:
-        """Solve the program as it is now; ``status`` names DAQP's exit, and the fallback's."""
-        if self.reader is None:
-            self.reader = ProgramReader(self.prog)
+    def solve(self, x_start=None, matrices: QpMatrices | None = None) -> DenseQpResult:
+        """Solve the program as it is now; ``status`` names DAQP's exit, and the fallback's.
+
+        ``matrices``: the program's QP as its owner has just written it, which DAQP then
+        solves without reading the program back (the owner's tests check that they are
+        :func:`program_matrices`' to the bit); None reads the program.
+        """
         self.n_solves += 1
-        r = daqp_solve(self.reader, x_start, **self.settings)
+        if matrices is None:
+            if self.reader is None:
+                self.reader = ProgramReader(self.prog)
+            matrices = self.reader.matrices()
+        r = daqp_solve(matrices, x_start, **self.settings)
         if r.success or "Infeasible" in r.status:
             return r
         self.n_fallbacks += 1

@@ -57,7 +57,8 @@ def centroidal_angular_bias(Cv_base_w, Jdot_v_com, mass, p_base, com) -> np.ndar
     [kg], ``p_base`` p_Bo [m], ``com`` s [m].
     """
     lever = np.asarray(com) - np.asarray(p_base)
-    return np.asarray(Cv_base_w) - np.cross(lever, mass * np.asarray(Jdot_v_com).reshape(3))
+    # [a]x b, not np.cross: np.cross's axis handling took 15-20 us of a 160 us snapshot.
+    return np.asarray(Cv_base_w) - _skew(lever) @ (mass * np.asarray(Jdot_v_com).reshape(3))
 
 
 def com_rows_from_base(
@@ -111,6 +112,8 @@ class PlantDynamics:
         self._world = plant.world_frame()
         self._frames = {c: plant.GetFrameByName(robot.spec.limb(c).ee_frame) for c in limbs}
         self._corners = {c: robot.spec.limb(c).patch_corners().T.copy() for c in limbs}
+        # Each limb's points in its frame: the origin, then the patch corners.
+        self._points = {c: np.column_stack([np.zeros(3), self._corners[c]]) for c in limbs}
         self._mass = plant.CalcTotalMass(self.context)
         self._base, w0 = _floating_base(plant, robot.spec.root)
         self._base_w = slice(w0, w0 + 3)
@@ -130,7 +133,7 @@ class PlantDynamics:
         c = Cv - plant.CalcGravityGeneralizedForces(ctx)
         J_ee, Jd_ee, p_ee, v_ee, J_k, Jd_k, p_k = {}, {}, {}, {}, {}, {}, {}
         for limb, frame in self._frames.items():
-            pts = np.column_stack([np.zeros(3), self._corners[limb]])
+            pts = self._points[limb]
             J = plant.CalcJacobianTranslationalVelocity(ctx, _V, frame, pts, W, W)
             Jd = plant.CalcBiasTranslationalAcceleration(ctx, _V, frame, pts, W, W)
             X = frame.CalcPoseInWorld(ctx)

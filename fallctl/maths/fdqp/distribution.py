@@ -256,7 +256,7 @@ class ForceDistributionQP:
         if program.daqp is None:  # once per program: its bindings read
             program.daqp = DaqpWithFallback(program.prog, fallback, fallback_options, **settings)
         before = program.daqp.n_fallbacks
-        res = ResultView(program.daqp.solve())
+        res = ResultView(program.daqp.solve(matrices=program.matrices))
         self.n_solver_fallbacks += program.daqp.n_fallbacks - before
         return res
 

@@ -67,6 +67,8 @@ import math
 import numpy as np
 from pydrake.solvers import MathematicalProgram
 
+from fallctl.maths.dense_qp import QpMatrices
+
 __all__ = ["HrepProgram"]
 
 
@@ -111,6 +113,7 @@ class HrepProgram:
         nx = self.k_index + 1 + (6 if moments else 0)
         self.prog = MathematicalProgram()
         self.daqp = None  # a dense_qp.DaqpWithFallback, made by the first DAQP solve
+        self.matrices: QpMatrices | None = None  # the QP as the last write left it
         self.x = self.prog.NewContinuousVariables(nx, "x")
         n_eq = 12 if moments else 6
         self.A_eq = np.zeros((n_eq, nx), order="F")
@@ -133,13 +136,16 @@ class HrepProgram:
         self.prog.AddLinearConstraint(
             A24, np.full(n_limbs, -np.inf), np.ones(n_limbs), self.x[6 * n_limbs : 8 * n_limbs]
         )
+        self._A24 = np.zeros((n_limbs, nx))  # over the whole x, for the matrices
+        self._A24[:, 6 * n_limbs : 8 * n_limbs] = A24
         self.box = self.prog.AddBoundingBoxConstraint(
             np.zeros(2 * n_limbs + 1),
             np.full(2 * n_limbs + 1, np.inf),
             self.x[6 * n_limbs : self.k_index + 1],
         )
         if weights is None:
-            self.prog.AddLinearCost(-np.eye(nx)[self.k_index], 0.0, self.x)
+            self.Q, self.q = np.zeros((nx, nx)), -np.eye(nx)[self.k_index]
+            self.prog.AddLinearCost(self.q, 0.0, self.x)
         else:
             self.Q, self.q = _balance_cost(n_limbs, weights, pairs, nx)
             if moments:
@@ -185,6 +191,30 @@ class HrepProgram:
         ub = np.full(2 * n_limbs + 1, np.inf)
         lb[-1], ub[-1] = k_lb, k_ub
         self.box.evaluator().set_bounds(lb, ub)
+        self.matrices = self._matrices(b, upper, lb, ub, bound if self.moments else None)
+
+    def _matrices(self, b, upper, lb, ub, slack_bound) -> QpMatrices:
+        """The program's QP as :meth:`write` left it, in ``dense_qp.ProgramReader``'s order.
+
+        Rows: the facets, eq. 24 (lambda_c + mu_c <= 1), eq. 22-23; DAQP solves these
+        without reading the program back (a test checks them against the reader's, bit
+        for bit).
+        """
+        nx, L = len(self.x), self.n_limbs
+        x_lower, x_upper = np.full(nx, -np.inf), np.full(nx, np.inf)
+        x_lower[6 * L : self.k_index + 1], x_upper[6 * L : self.k_index + 1] = lb, ub
+        if slack_bound is not None:
+            x_lower[self.k_index + 1 :], x_upper[self.k_index + 1 :] = -slack_bound, slack_bound
+        rows = len(self.A_in)
+        return QpMatrices(
+            self.Q,
+            self.q,
+            x_lower,
+            x_upper,
+            np.concatenate((self.A_in, self._A24, self.A_eq)),
+            np.concatenate((np.full(rows + L, -np.inf), b)),
+            np.concatenate((upper, np.ones(L), b)),
+        )
 
     def unpack(self, x, inputs, s_g: float, s_a: float) -> dict:
         """Forces [N] and capacity fractions of each limb from a solution x."""

@@ -45,6 +45,7 @@ class VertexProgram:
         rows = self.rows
         self.prog = MathematicalProgram()
         self.daqp = None  # a dense_qp.DaqpWithFallback, made by the first DAQP solve
+        self.matrices = None  # not kept: DAQP reads this program back
         self.x = self.prog.NewContinuousVariables(nx, "x")
         self.eq = self.prog.AddLinearEqualityConstraint(
             np.zeros((rows, nx), order="F"), np.zeros(rows), self.x

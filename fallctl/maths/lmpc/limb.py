@@ -17,6 +17,7 @@ import numpy as np
 from pydrake.solvers import MathematicalProgram
 
 from fallctl.errors import PreviewShapeError
+from fallctl.maths.dense_qp import QpMatrices
 from fallctl.maths.lmpc.config import LmpcConfig, osqp_options
 from fallctl.maths.lmpc.preview import get_preview_system
 from fallctl.maths.lmpc.solve import LmpcSolver, SolveOutcome
@@ -170,6 +171,8 @@ class LimbMpc:
         )
         self._U_prev: np.ndarray | None = None
         self._Q_scaled = 2.0 * self.cost_scale * self.Q
+        self._steps = np.arange(cfg.N)
+        self._free = (np.full(3 * cfg.N, -np.inf), np.full(3 * cfg.N, np.inf))  # U unboxed
         self._prog = MathematicalProgram()
         self._U = self._prog.NewContinuousVariables(3 * cfg.N, f"U_{limb}")
         self._cost = self._prog.AddQuadraticCost(
@@ -208,18 +211,27 @@ class LimbMpc:
         """Forget the previous plan (the next solve starts cold)."""
         self._U_prev = None
 
-    def update(self, problem: LimbProblem) -> None:
-        """Write the cost and constraint coefficients of a checked ``problem`` in place."""
+    def update(self, problem: LimbProblem) -> QpMatrices:
+        """Write the cost and constraint coefficients of a checked ``problem`` in place.
+
+        Returns the program's QP as written, for DAQP to solve without reading it back
+        (the same bits as ``dense_qp.program_matrices`` of the program: a test checks).
+        """
+        N = self.config.N
         cap = row_count(len(problem.h_c), self.config.row_capacity)
         G, h = pad_rows(problem.G_c, problem.h_c, cap)
-        ub = np.tile(h, self.config.N)
-        A = self._pattern(G.shape[0]).fill([G])
-        self._con.evaluator().UpdateCoefficients(A, np.full_like(ub, -np.inf), ub)
+        ub = np.tile(h, N)
+        lb = np.full_like(ub, -np.inf)
+        self._con.evaluator().UpdateCoefficients(self._pattern(G.shape[0]).fill([G]), lb, ub)
         lin = self.L @ np.concatenate((problem.s0, problem.sdot0_c, problem.g_c))
+        b = 2.0 * self.cost_scale * lin
         # The Hessian is fixed: its scaled copy is made once, only l changes.
-        self._cost.evaluator().UpdateCoefficients(
-            self._Q_scaled, 2.0 * self.cost_scale * lin, 0.0, True
-        )
+        self._cost.evaluator().UpdateCoefficients(self._Q_scaled, b, 0.0, True)
+        # blockdiag(G, ..., G), dense: step k's rows and forces are the (k, k) block.
+        A = np.zeros((N, len(h), N, 3))
+        A[self._steps, :, self._steps, :] = G
+        free = self._free
+        return QpMatrices(self._Q_scaled, b, free[0], free[1], A.reshape(N * len(h), 3 * N), lb, ub)
 
     def initial_guess(self) -> np.ndarray | None:
         """Previous plan shifted by one step, its last force repeated (None if cold)."""
@@ -248,9 +260,9 @@ class LimbMpc:
         if reason:
             self.reset()
             return failed_result(problem.limb, self.config.N, "NotSolved", reason, start)
-        self.update(problem)
+        matrices = self.update(problem)
         guess = self.initial_guess() if warm_start else None
-        solved = self._solver.solve(guess)
+        solved = self._solver.solve(guess, matrices)
         out = finish_result(self.config, self.ps, problem, solved, start)
         self._U_prev = solved.U if out.success else None
         return out

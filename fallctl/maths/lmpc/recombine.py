@@ -218,9 +218,9 @@ def predicted_angular_momentum(L0, contact_points, forces, s, sdot, sddot, T):
             f"recombine: {len(contact_points)} contact points for {len(forces)} force plans"
         )
     s_mean = s[:-1] + 0.5 * T * sdot[:-1] + (T**2 / 6.0) * sddot
-    Ldot = np.zeros_like(s_mean)
-    for p, U in zip(contact_points, forces, strict=True):
-        Ldot += np.cross(np.asarray(p, float)[None, :] - s_mean, np.asarray(U, float))
+    # All limbs in one cross product (each np.cross call costs ~10 us of wrapper).
+    levers = np.asarray(contact_points, float)[:, None, :] - s_mean[None]
+    Ldot = np.cross(levers, np.asarray(forces, float)).sum(axis=0)
     L = np.vstack([L0, np.asarray(L0, float) + T * np.cumsum(Ldot, axis=0)])
     return L, Ldot
 

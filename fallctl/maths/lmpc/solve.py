@@ -12,7 +12,7 @@ from typing import NamedTuple
 import numpy as np
 from pydrake.solvers import MathematicalProgram, OsqpSolver
 
-from fallctl.maths.dense_qp import DaqpWithFallback
+from fallctl.maths.dense_qp import DaqpWithFallback, QpMatrices
 from fallctl.maths.lmpc.config import LmpcConfig, osqp_options
 
 __all__ = ["LmpcSolver", "SolveOutcome"]
@@ -56,10 +56,14 @@ class LmpcSolver:
         """DAQP solves redone by OSQP."""
         return 0 if self._daqp is None else self._daqp.n_fallbacks
 
-    def solve(self, guess: np.ndarray | None) -> SolveOutcome:
-        """Solve the program as it is now, from ``guess`` (3N,) [N] or cold (None)."""
+    def solve(self, guess: np.ndarray | None, matrices: QpMatrices | None = None) -> SolveOutcome:
+        """Solve the program as it is now, from ``guess`` (3N,) [N] or cold (None).
+
+        ``matrices``: the program's QP as its owner wrote it (DAQP then skips reading
+        the program back; OSQP always solves the program).
+        """
         if self._daqp is not None:
-            r = self._daqp.solve(guess)
+            r = self._daqp.solve(guess, matrices)
             U = r.x if r.success else np.full(self._prog.num_vars(), np.nan)
             return SolveOutcome(U, r.success, f"DAQP {r.status}", r.iterations)
         result = self.osqp.Solve(self._prog, guess, self.osqp_options)

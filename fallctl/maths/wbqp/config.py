@@ -61,9 +61,9 @@ class WbqpConfig:
     200 ms of a failing G1 program (1000: 13 ms, 100: 1.7 ms), and the G1 fall above took
     29-46 s of wall time for 3 s at 10000, 8.5 s at 1000 (158 misses, every one redone by
     Clarabel, the largest tick 57 ms).
-    ``hessian_damping`` [-]: every diagonal entry of the QP's Hessian is multiplied by
-    1 + hessian_damping (``steps.damp_hessian``), so that no direction is flatter than
-    that fraction of its variables' own curvature; 0 is eq. 1's cost as it stands.
+    ``hessian_damping`` [-]: hessian_damping times the Hessian's largest diagonal entry
+    is added to its diagonal (``steps.damp_hessian``), so that no direction is flatter
+    than that fraction of the stiffest; 0 is eq. 1's cost as it stands.
     ``reference_offset_rad`` [rad]: fallctl's departure from eq. 1, off by default (0, the
     paper: the PD law about the fixed posture at impact, tau = K (q_impact - q) - B qdot).
     A positive value lets each compliant joint's servo reference move by delta,
@@ -133,7 +133,7 @@ class WbqpConfig:
     reference_offset_rad: float = 0.0
     daqp_miss: str = "clarabel"
     daqp_iter_limit: int = 1000
-    hessian_damping: float = 1e-9
+    hessian_damping: float = 1e-10
     solver: str = "daqp"
     eps_abs: float = 1e-3
     eps_rel: float = 1e-3

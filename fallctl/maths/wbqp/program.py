@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 from pydrake.solvers import MathematicalProgram
 
+from fallctl.maths.dense_qp import QpMatrices
 from fallctl.maths.wbqp.terms import VariableLayout
 
 _INF = np.inf
@@ -32,7 +33,8 @@ class WbqpProgram:
         self.torque = None
         if layout.n_gain:
             n_gain, n_p = layout.n_gain, layout.n_offset
-            gains = np.concatenate([x[layout.i_k], x[layout.i_b], x[layout.i_p]])
+            self._gain_index = np.concatenate([layout.i_k, layout.i_b, layout.i_p])
+            gains = x[self._gain_index]
             # 4 torque rows per joint (<= 1), and with offsets 2 rows |p~| <= c k (<= 0).
             self.torque_upper = np.concatenate([np.ones(4 * n_gain), np.zeros(2 * n_p)])
             rows = len(self.torque_upper)
@@ -47,27 +49,52 @@ class WbqpProgram:
         self.box = prog.AddBoundingBoxConstraint(self.lb, self.ub, x)
         self.cost = prog.AddQuadraticCost(np.eye(nx), np.zeros(nx), x, is_convex=True)
         self.daqp = None  # a dense_qp.DaqpWithFallback, made by the first DAQP solve
+        self.matrices: QpMatrices | None = None  # the QP as the last update wrote it
 
-    def update_rows(self, joint_v_index, tick, qddot_lo_hi, tau_bound, gain_ub, lambda_max):
-        """Write one tick's rows and box in place (no new constraint is ever added).
+    def update(self, joint_v_index, tick, qddot_lo_hi, tau_bound, gain_ub, lambda_max):
+        """Write one tick's cost, rows and box in place (no new constraint is ever added).
 
         ``tick``: the tick's terms (``steps.TickTerms``); ``qddot_lo_hi``: joint
         acceleration bounds [rad/s^2]; ``tau_bound``: |tau~| bound of the torque joints;
         ``gain_ub``: (k, b) upper bounds (adaptive mode) or None; ``lambda_max``: bound
         of each scaled generator weight of the tick's points.
+
+        Returns the program's QP as written, in ``dense_qp.ProgramReader``'s order, for
+        DAQP to solve without reading it back (a test checks it against the reader's).
         """
         layout = self.layout
+        A, lower, upper = [], [], []
         if self.accel is not None:
             lo, hi = qddot_lo_hi
             bias = tick.qddot_bias[joint_v_index]
-            self.accel.evaluator().UpdateCoefficients(
-                tick.qddot_of_x[joint_v_index], lo - bias, hi - bias
-            )
+            A_accel = tick.qddot_of_x[joint_v_index]
+            self.accel.evaluator().UpdateCoefficients(A_accel, lo - bias, hi - bias)
+            A.append(A_accel)
+            lower.append(lo - bias)
+            upper.append(hi - bias)
         if tick.scaling is not None:
-            upper = self.torque_upper
-            self.torque.evaluator().UpdateCoefficients(
-                tick.torque_rows, np.full(len(upper), -_INF), upper
-            )
+            u = self.torque_upper
+            self.torque.evaluator().UpdateCoefficients(tick.torque_rows, np.full(len(u), -_INF), u)
+            rows = np.zeros((len(u), layout.nx))
+            rows[:, self._gain_index] = tick.torque_rows
+            A.append(rows)
+            lower.append(np.full(len(u), -_INF))
+            upper.append(u)
+        self._write_box(tick, tau_bound, gain_ub, lambda_max)
+        self.cost.evaluator().UpdateCoefficients(tick.Q, tick.b, 0.0, is_convex=True)
+        self.matrices = QpMatrices(
+            0.5 * (tick.Q + tick.Q.T),
+            tick.b,
+            self.lb.copy(),
+            self.ub.copy(),
+            np.concatenate(A) if A else np.zeros((0, layout.nx)),
+            np.concatenate(lower) if lower else np.zeros(0),
+            np.concatenate(upper) if upper else np.zeros(0),
+        )
+        return self.matrices
+
+    def _write_box(self, tick, tau_bound, gain_ub, lambda_max):
+        layout = self.layout
         lb, ub = self.lb, self.ub
         lb[:] = 0.0
         ub[:] = 0.0

@@ -371,7 +371,7 @@ class WholeBodyQP:
             k_ub = self.K_max / tick.scaling.sigma_K
             p_ub = offset_cap(self.config.reference_offset_rad, tick.scaling) * k_ub
             gain_ub = (k_ub, self.B_max / tick.scaling.sigma_B, p_ub)
-        prog.update_rows(
+        matrices = prog.update(
             self.joint_v_index,
             tick,
             self._qddot_bounds(qddot_bounds),
@@ -379,7 +379,6 @@ class WholeBodyQP:
             gain_ub,
             self.config.force_max / LAMBDA_SCALE,
         )
-        prog.cost.evaluator().UpdateCoefficients(tick.Q, tick.b, 0.0, is_convex=True)
         adaptive = prog.layout.n_gain > 0
         n_lambda, n_capacity = prog.layout.n_lambda, 4 * self.max_points
         x_last = self._x_last.get(adaptive)
@@ -387,7 +386,7 @@ class WholeBodyQP:
             x_last = self._x_last[adaptive] = np.zeros(n_capacity + prog.layout.nx - n_lambda)
         x_start = np.concatenate([x_last[:n_lambda], x_last[n_capacity:]])
         t0 = time.perf_counter()
-        ok, xs, status = self._run_solver(prog, x_start)
+        ok, xs, status = self._run_solver(prog, x_start, matrices)
         elapsed = time.perf_counter() - t0
         self.n_solves += 1
         reason = "" if ok else failure_reason(status)
@@ -399,8 +398,11 @@ class WholeBodyQP:
             x_last[n_capacity:] = xs[n_lambda:]
         return ok, xs, status, reason, elapsed
 
-    def _run_solver(self, prog: WbqpProgram, x_start):
+    def _run_solver(self, prog: WbqpProgram, x_start, matrices=None):
         """(success, x, status) of the configured solver on ``prog`` from ``x_start``.
+
+        ``matrices``: the program's QP as :meth:`WbqpProgram.update` wrote it (DAQP solves
+        them without reading the program back).
 
         DAQP (``dense_qp.DaqpWithFallback``, one per program: its bindings read once) with
         Clarabel for the solves it cannot finish: a nearly singular program (IMPACT drops
@@ -414,7 +416,7 @@ class WholeBodyQP:
                 prog.daqp = DaqpWithFallback(
                     prog.prog, fallback, iter_limit=self.config.daqp_iter_limit
                 )
-            r = prog.daqp.solve(x_start)
+            r = prog.daqp.solve(x_start, matrices)
             return r.success, r.x if r.success else x_start, r.status
         result = self._solver.Solve(prog.prog, x_start, self._options)
         ok = result.is_success()

@@ -211,21 +211,21 @@ def add_regularisation(Q, layout: VariableLayout, tau_of_x, tau_max, w, scaling,
 
 
 def damp_hessian(Q, damping: float):
-    """Q_ii *= 1 + ``damping`` (in place): a relative Tikhonov term, x_i^2 at its own scale.
+    """Q += ``damping`` max_i(Q_ii) I (in place): Tikhonov damping at the Hessian's own scale.
 
-    fallctl's numerics, not eq. 1: the tasks leave directions whose curvature is ~1e-12 of
-    the largest (with reference offsets, a joint's k and p~ at alpha ~ 1 give the same
-    torque at the tick, only the small gain term telling them apart), and DAQP's active
-    set cycles there. Each variable's extra cost is ``damping`` times its own curvature,
-    so no variable is favoured over another whatever its units; the near-null directions
-    get a curvature of ``damping`` times that of their variables. Measured on the 158
-    ticks DAQP missed in one G1 fall with reference offsets (Hessian condition 2.2e12):
-    1e-9 solved all of them in 37 iterations (median; none at 0), and on 114 ticks it
-    already solved it changed the optimum's cost by 5e-9 relative (median; largest 1e-5)
-    with 32 iterations instead of 48.
+    fallctl's numerics, not eq. 1. The tasks leave directions of curvature 1e-12-1e-13 of
+    the largest, where DAQP's active set cycles to its iteration cap: the impact phase
+    drops every task but the gains', leaving the torque joints' effort alone (diagonal
+    1e-5 against 5e6 on the HRP-4-class robot), and with reference offsets a joint's k
+    and p~ give the same torque at alpha ~ 1 (the G1's wrists: eigenvalue 3e-4 against
+    7e8). Damping them at 1e-10 of the largest diagonal bounds the condition number near
+    1e10. Measured on the QP ticks DAQP missed at 1000 iterations: 158 of 158 in a G1 fall
+    with reference offsets solved in 37 iterations (median; 1e-12: 18 of 158, 1e-11: all),
+    20 of 20 in an HRP-4 fall in 44; on the ticks it already solved the optimum's cost
+    moved by 7e-9 (HRP-4) and 6e-8 (G1) relative, median (largest 4e-7 and 3e-5).
     """
     i = np.diag_indices_from(Q)
-    Q[i] *= 1.0 + damping
+    Q[i] += damping * Q[i].max()
     return Q
 
 
