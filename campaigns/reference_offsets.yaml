@@ -1,6 +1,6 @@
-# Moving servo references (wbqp.reference_offset_rad: 0.5) against the paper's fixed
-# reference q_impact, on the falls of wall_mc.yaml (same seed, sampler and ranges: the
-# same 200 samples), adaptive-mpc.
+# Moving servo references (wbqp.reference_offset_rad: 0.5, fallctl's default) against eq. 1's
+# fixed reference q_impact (0, the paper's law), on the falls of wall_mc.yaml (same seed,
+# sampler and ranges: the same 200 samples), adaptive-mpc.
 # fallctl campaign campaigns/reference_offsets.yaml [--samples N] [--out DIR]
 # python benchmarks/paired_campaigns.py DIR:adaptive-mpc@paper DIR:adaptive-mpc@offset
 name: reference_offsets
@@ -11,8 +11,8 @@ seed: 1
 sampler: sobol
 duration_s: 3.0
 variants:
-  paper: {}
-  offset: {wbqp.reference_offset_rad: 0.5}
+  paper: {wbqp.reference_offset_rad: 0.0}
+  offset: {}
 vary:
   push.force_N: {uniform: [150, 450]}
   push.duration_s: {uniform: [0.1, 0.2]}

@@ -1,8 +1,8 @@
-# Torque-controlled arms (controller.compliant_limbs: [lf, rf]) against the paper's four
+# Torque-controlled arms (controller.compliant_limbs: [lf, rf]) against the default four
 # compliant limbs, on the falls of wall_mc.yaml (same seed, sampler and ranges: the same
 # 200 samples), for the two adaptive controllers.
 # fallctl campaign campaigns/torque_arms.yaml [--samples N] [--out DIR]
-# python benchmarks/paired_campaigns.py DIR:adaptive-mpc@paper DIR:adaptive-mpc@arms
+# python benchmarks/paired_campaigns.py DIR:adaptive-mpc@default DIR:adaptive-mpc@arms
 name: torque_arms
 base: wall_fall
 controllers: [adaptive-qp, adaptive-mpc]
@@ -11,7 +11,7 @@ seed: 1
 sampler: sobol
 duration_s: 3.0
 variants:
-  paper: {}
+  default: {}
   arms: {controller.compliant_limbs: [lf, rf]}
 vary:
   push.force_N: {uniform: [150, 450]}

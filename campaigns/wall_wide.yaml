@@ -1,7 +1,8 @@
 # A wider set of wall falls than wall_mc.yaml, on another seed, never used to tune
 # anything: stronger and shorter pushes, more sideways, walls from -5 (overhanging) to 25
 # deg, nearer and farther, more yaw, mu uniform 0.35-1.0, softer and stiffer pads;
-# adaptive-mpc with the paper's four compliant limbs and with the arms torque controlled.
+# adaptive-mpc as configured (default), under eq. 1's fixed servo reference (paper) and
+# with the arms torque controlled (arms).
 # fallctl campaign campaigns/wall_wide.yaml [--samples N] [--out DIR]
 name: wall_wide
 base: wall_fall
@@ -11,7 +12,8 @@ seed: 7
 sampler: sobol
 duration_s: 3.0
 variants:
-  paper: {}
+  default: {}
+  paper: {wbqp.reference_offset_rad: 0.0}
   arms: {controller.compliant_limbs: [lf, rf]}
 vary:
   push.force_N: {uniform: [100, 450]}

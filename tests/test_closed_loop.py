@@ -17,6 +17,14 @@ def mpc_fall():
 
 
 @pytest.fixture(scope="module")
+def paper_law_fall():
+    """The fall under eq. 1's law as printed, the servo reference fixed at q_impact
+    (``wbqp.reference_offset_rad: 0``), through the impact."""
+    scenario = load_scenario(text="wbqp: {reference_offset_rad: 0.0}")
+    return run_fall(scenario, "adaptive-mpc", duration=0.6, replay=False, plots=False)
+
+
+@pytest.fixture(scope="module")
 def robot():
     return make_robot_index(load_robot_plant())
 
@@ -77,9 +85,12 @@ def test_braking_distance_agrees_with_the_logged_plan_and_state(mpc_fall):
     assert 0.5 * d < travel < 10 * d  # paper's fall: 2.5 and 2.8 cm
 
 
-def test_damping_dominates_stiffness_at_impact(mpc_fall, robot):
+def test_damping_dominates_stiffness_at_impact(paper_law_fall, robot):
     """Paper Fig. 4-5: at impact the error is near zero while the joints move fast, so
     the damping term B qdot carries the compliant torque, not K e.
+
+    Under the paper's law (fixed reference). With fallctl's default moving references the
+    offset's torque K delta carries it instead, B ~ 0 (README, "Where this departs").
 
     The split is set to OSQP's tolerance: at the impact the gains barely change the cost,
     and the solver stops where its warm start leads. Summed over this window, B qdot / K e
@@ -87,9 +98,9 @@ def test_damping_dominates_stiffness_at_impact(mpc_fall, robot):
     point capacity), 1.77 with eps 1e-3 and one program per point count: the claim
     checked is the paper's, damping above stiffness.
     """
-    s = mpc_fall.summary
-    t, gains = mpc_fall.logs["gains"]
-    tx, x = mpc_fall.logs["state"]
+    s = paper_law_fall.summary
+    t, gains = paper_law_fall.logs["gains"]
+    tx, x = paper_law_fall.logs["state"]
     nq = 7 + len(robot.joint_names)
     n = len(robot.joint_names)
     q_ref = x[np.searchsorted(tx, s["launch_time_s"]), :nq][robot.q_index]

@@ -56,7 +56,12 @@ def _one_wrist(band_floor=None):
     """A wrist-like joint at rest (tau_max 12 N m, H_ii 0.05 kg m^2) that the QP is asked to
     damp as hard as it may; returns (K, B, tau_max, inertia) of its solve."""
     tau_max, inertia = 12.0, 0.05
-    cfg = WbqpConfig(control_dt=H_STEP, servo_dt=DT_SERVO, landing_jump_per_speed=2.5)
+    cfg = WbqpConfig(
+        control_dt=H_STEP,
+        servo_dt=DT_SERVO,
+        landing_jump_per_speed=2.5,
+        reference_offset_rad=0.0,  # eq. 1's law: the damping ceiling is what is checked
+    )
     qp = WholeBodyQP(1, [0], [tau_max], [True], [inertia], 0, config=cfg)
     q0 = np.array([0.0])
     tasks = Tasks(q_ref=q0, w_posture=1.0, posture_kp=0.0, posture_kd=2000.0)

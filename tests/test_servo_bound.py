@@ -85,6 +85,7 @@ def _one_compliant_joint(delta_v, tau_max, inertia):
         control_dt=H_STEP,
         servo_dt=DT_SERVO,
         servo_velocity_jump=delta_v,
+        reference_offset_rad=0.0,  # eq. 1's law: the damping ceiling is what is checked
     )
     return WholeBodyQP(1, [0], [tau_max], [True], [inertia], 0, config=cfg)
 

@@ -107,7 +107,10 @@ def test_impact_phase_commands_gains_whose_pd_law_is_the_qp_torque(setup):
     assert phase == IMPACT and stats[1] == 1.0
     S = wbc.compliant
     q, v = robot.joint_positions(snap.q), robot.joint_velocities(snap.v)
-    np.testing.assert_array_equal(command.q_ref, q)
+    # The reference is q_impact (here the state), moved by at most the offsets' cap.
+    delta_max = wbc.config.wbqp.reference_offset_rad
+    assert np.all(np.abs(command.q_ref - q) <= delta_max + 1e-12)
+    np.testing.assert_array_equal(command.q_ref[~S], q[~S])
     np.testing.assert_array_equal(command.K, K)
     np.testing.assert_array_equal(command.B, B)
     assert np.all(K[~S] == 0.0) and np.all(B[~S] == 0.0) and np.all(command.tau_ff[S] == 0.0)

@@ -55,8 +55,20 @@ def solve(setup, adaptive, **task_kw):
     return result, q, v, q_ref
 
 
+def with_config(setup, **changes):
+    """``setup`` with its QP rebuilt on a changed config."""
+    robot, snap, qp, points, where, compliant = setup
+    H_diag = np.diag(snap.H)[robot.v_index]
+    cfg = dataclasses.replace(qp.config, **changes)
+    qp = WholeBodyQP(qp.nv, qp.joint_v_index, qp.tau_max, compliant, H_diag, 10, cfg)
+    return robot, snap, qp, points, where, compliant
+
+
+@pytest.mark.parametrize("offsets", [0.0, 0.5])
 @pytest.mark.parametrize("adaptive", [False, True])
-def test_constraints_hold_at_the_solution(setup, adaptive):
+def test_constraints_hold_at_the_solution(setup, adaptive, offsets):
+    """Eq. 1's constraints, under the paper's law (offsets 0) and with moving references."""
+    setup = with_config(setup, reference_offset_rad=offsets)
     robot, snap, qp, points, _, compliant = setup
     r, q, v, q_ref = solve(setup, adaptive)
     assert r.success, r.status
@@ -74,17 +86,23 @@ def test_constraints_hold_at_the_solution(setup, adaptive):
         assert local[2] >= -tol_f and np.all(np.abs(local[:2]) <= 0.7 * local[2] + tol_f)
     if adaptive:
         S = compliant
-        pd = np.clip(r.K * (q_ref - q) - r.B * v, -tau_max, tau_max)
+        cfg = qp.config
+        # The PD law about the moved reference q_ref + delta: K (e + delta) - B qdot, P = K delta.
+        P = r.offset if r.offset is not None else np.zeros_like(r.K)
+        assert np.all(np.abs(P[S]) <= cfg.reference_offset_rad * r.K[S] * (1 + 1e-9) + 1e-9)
+        pd = np.clip(r.K * (q_ref - q) - r.B * v + P, -tau_max, tau_max)
         np.testing.assert_allclose(r.tau[S], pd[S], atol=1e-6)
         assert np.all(r.K[S] <= qp.K_max + 1e-6) and np.all(r.B[S] <= qp.B_max + 1e-6)
         assert np.all(r.K[~S] == 0) and np.all(r.B[~S] == 0)
         # ... and within them over the servo interval too, for the velocity band.
-        cfg = qp.config
         bound = interval_torque_bound(
-            r.K[S], r.B[S], (q_ref - q)[S], v[S], cfg.control_dt, cfg.servo_velocity_jump
+            r.K[S], r.B[S], (q_ref - q)[S], v[S], cfg.control_dt, cfg.servo_velocity_jump, P[S]
         )
         assert np.all(bound <= tau_max[S] * (1 + 1e-9))
-        assert (bound / tau_max[S]).max() > 0.99  # and some joint uses it
+        if offsets == 0.0:  # eq. 1's law damps a joint to the bound at this state
+            assert (bound / tau_max[S]).max() > 0.99
+        else:  # the offsets carry torque here
+            assert np.abs(P[S]).max() > 1.0
     else:
         assert np.all(r.K == 0) and np.all(r.B == 0)
 
@@ -145,7 +163,9 @@ def test_reference_offsets_meet_their_cap_the_pd_law_and_never_cost_more(setup):
     H_diag = np.diag(snap.H)[robot.v_index]
     cfg = dataclasses.replace(qp.config, reference_offset_rad=0.5)
     qp_off = WholeBodyQP(qp.nv, qp.joint_v_index, qp.tau_max, compliant, H_diag, 10, cfg)
-    r0, q, v, q_ref = solve(setup, True)
+    paper = dataclasses.replace(qp.config, reference_offset_rad=0.0)  # eq. 1's fixed q_ref
+    qp = WholeBodyQP(qp.nv, qp.joint_v_index, qp.tau_max, compliant, H_diag, 10, paper)
+    r0, q, v, q_ref = solve((robot, snap, qp, points, None, compliant), True)
     r, _, _, _ = solve((robot, snap, qp_off, points, None, compliant), True)
     assert r0.success and r.success and r0.offset is None
     S = compliant
@@ -181,11 +201,14 @@ def test_gain_minimisation_alone_gives_zero_gains(setup):
     r = qp.solve(snap.H, snap.c, q, v, [], only_gains, adaptive=True, q_gain_ref=q)
     assert r.success
     assert r.K.max() < 1e-3 * qp.K_max.max() and r.B.max() < 1e-3 * qp.B_max.max()
-    # At impact the error is zero and the joints move: only damping can act. The interval
-    # rows couple k to b (K moves the torque by K qdot s within the interval), and at the
-    # default tolerance OSQP left K at up to 6 % of K_max there, on a flat cost: the
-    # optimum, at a tight tolerance, has none.
-    tight = dataclasses.replace(qp.config, eps_abs=1e-7, eps_rel=1e-7, max_iter=100000)
+    # At impact the error is zero and the joints move: under eq. 1's law (a fixed
+    # reference) only damping can act. The interval rows couple k to b (K moves the
+    # torque by K qdot s within the interval), and at the default tolerance OSQP left K
+    # at up to 6 % of K_max there, on a flat cost: the optimum, at a tight tolerance, has
+    # none. (With moving references the offset's torque K delta acts instead.)
+    tight = dataclasses.replace(
+        qp.config, eps_abs=1e-7, eps_rel=1e-7, max_iter=100000, reference_offset_rad=0.0
+    )
     qp_tight = WholeBodyQP(qp.nv, qp.joint_v_index, qp.tau_max, compliant, H_diag, 10, tight)
     r = qp_tight.solve(snap.H, snap.c, q, v, points, only_gains, adaptive=True, q_gain_ref=q)
     assert r.success and r.B.max() > 1.0

@@ -6,9 +6,8 @@ import numpy as np
 import pytest
 from pydrake.solvers import ClarabelSolver, MathematicalProgram, SolverOptions
 
-from fallctl.maths.dense_qp import daqp_solve
-
 from fallctl.errors import WbqpInputError
+from fallctl.maths.dense_qp import daqp_solve
 from fallctl.maths.polytope.friction import friction_pyramid
 from fallctl.maths.wbqp.qp import ContactPoint, Tasks, WbqpConfig, WholeBodyQP
 from fallctl.maths.wbqp.steps import (

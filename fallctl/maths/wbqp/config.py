@@ -63,29 +63,33 @@ class WbqpConfig:
     Clarabel, the largest tick 57 ms).
     ``hessian_damping`` [-]: hessian_damping times the Hessian's largest diagonal entry
     is added to its diagonal (``steps.damp_hessian``), so that no direction is flatter
-    than that fraction of the stiffest; 0 is eq. 1's cost as it stands.
-    ``reference_offset_rad`` [rad]: fallctl's departure from eq. 1, off by default (0, the
-    paper: the PD law about the fixed posture at impact, tau = K (q_impact - q) - B qdot).
-    A positive value lets each compliant joint's servo reference move by delta,
-    |delta| <= reference_offset_rad, in the adaptive phases: tau = K (q_impact + delta - q)
-    - B qdot, still a position servo, whose law can then push a joint where the task
-    needs it and not only pull it back toward q_impact or resist its motion. The QP's
-    variable is the offset's torque p = K delta (linear, where K delta with both variables
-    would be bilinear), with |p| <= reference_offset_rad K and the torque over the servo
-    interval bounded with p in it (``steps.gain_rows``); the servo gets
-    q_impact + p / K. A limb whose gains the impact phase minimises to 0 gets no offset,
-    so the paper's impact phase is unchanged. Measured on the 200 falls of
-    campaigns/reference_offsets.yaml (adaptive-mpc, 0.5 rad, this tree): at rest without a
-    trunk or head strike 175 against 172, strikes 20 against 27, 197 within the torque
-    limits both ways, all 200 within 1.1x (largest 1.09 against 1.10); with DAQP at 10000
-    iterations 178 and 19 strikes. On the first 20 falls of campaigns/g1_wall_mc.yaml:
-    13 against 3, 6 strikes against 17, 19 within 1.1x against 9, but a median of 184 QP
-    ticks per fall that DAQP misses and Clarabel redoes (10 s of wall time per 3 s fall
-    against 4 s). Before the REST band (``controller.rest_band_s``) the offsets' peaks
-    reached 1.25 at the entry into REST, where the stiff servo takes over the torque the
-    offset held. 0.25 and 1.0 rad saved as many of the default's failed falls (8 and 7 of
-    28) as 0.5 with more torque above the limits on them (25 and 25 of 28 within, against
-    27 at 0.5).
+    than that fraction of the stiffest; 0 is eq. 1's cost as it stands. On the 400 falls of
+    campaigns/reference_offsets.yaml the QP ticks DAQP missed went from 51 (fixed reference)
+    and 62 (offsets) to 0, the largest tick from 73 and 113 ms of CPU to 8.8 and 9.7 ms;
+    on the G1 with reference offsets from 4303 misses in 20 falls of
+    campaigns/g1_wall_mc.yaml (a median of 184 a fall, 10 s of wall time per 3 s fall) to
+    none in 40 (3.7 s).
+    ``reference_offset_rad`` [rad]: fallctl's departure from eq. 1, on by default (0.5; 0
+    is the paper's law about the fixed posture at impact, tau = K (q_impact - q) - B qdot).
+    Each compliant joint's servo reference may move by delta, |delta| <= reference_offset_rad,
+    in the adaptive phases: tau = K (q_impact + delta - q) - B qdot, still a position
+    servo, whose law can then push a joint where the task needs it and not only pull it
+    back toward q_impact or resist its motion. The QP's variable is the offset's torque
+    p = K delta (linear, where K delta with both variables would be bilinear), with
+    |p| <= reference_offset_rad K and the torque over the servo interval bounded with p in
+    it (``steps.gain_rows``); the servo gets q_impact + p / K. The law changes character:
+    on the paper's fall, from launch to 10 ms after the impact, sum |B qdot| is 1 N m and
+    sum |K e| 7 N m with offsets, against 241 and 37 N m without (the paper's Fig. 4-5,
+    damping dominating), and 10 ms after the impact the stiffness summed over the joints
+    is 0.8 against 22.6 kN m/rad: a soft spring about a moved reference, the offset
+    carrying the torque as a torque-controlled joint would. Measured on the 200 falls of
+    campaigns/reference_offsets.yaml (adaptive-mpc, this tree): at rest without a trunk or
+    head strike 179 against 173 (8 gained, 2 lost), strikes 19 against 27, within the
+    torque limits 195 against 198, all 200 within 1.1x both (largest 1.09 against 1.01).
+    On 40 falls of campaigns/g1_wall_mc.yaml: 27 against 1, strikes 11 against 38, within
+    1.1x 38 against 20 (largest 1.19 against 2.43). 0.25 and 1.0 rad saved as many of the
+    fixed reference's failed falls (8 and 7 of 28, on an earlier tree) as 0.5, with more
+    torque above the limits on them (25 and 25 of 28 within, against 27 at 0.5).
     ``solver``: "daqp" (default: a dense active-set method, exact, see
     `fallctl.maths.dense_qp`), "clarabel" (interior point through Drake, exact, 10-60x
     slower) or "osqp" (first-order, through Drake). ``eps_abs``, ``eps_rel``, ``max_iter``:
@@ -130,7 +134,7 @@ class WbqpConfig:
     landing_jump_per_speed: float = 2.5
     qddot_max: float = 500.0
     force_max: float = 5000.0
-    reference_offset_rad: float = 0.0
+    reference_offset_rad: float = 0.5
     daqp_miss: str = "clarabel"
     daqp_iter_limit: int = 1000
     hessian_damping: float = 1e-10

@@ -224,8 +224,8 @@ def damp_hessian(Q, damping: float):
     20 of 20 in an HRP-4 fall in 44; on the ticks it already solved the optimum's cost
     moved by 7e-9 (HRP-4) and 6e-8 (G1) relative, median (largest 4e-7 and 3e-5).
     """
-    i = np.diag_indices_from(Q)
-    Q[i] += damping * Q[i].max()
+    diagonal = np.einsum("ii->i", Q)  # a writable view (2 us, Q[diag_indices] 11 us)
+    diagonal += damping * diagonal.max()
     return Q
 
 
