@@ -1,7 +1,7 @@
 """Benchmark of the whole-body QP tick (eq. 1) on the recorded ticks of the wall fall.
 
 Run: ``python benchmarks/bench_wbqp.py [--refresh] [--no-pin] [--before SRC] [--repeat N]
-[--solvers daqp osqp clarabel]``
+[--solvers daqp osqp clarabel] [--offsets RAD]``
 
 Replays every 5 ms tick of the paper's wall fall (adaptive-mpc, ``benchmarks/recorded.py``)
 through a fresh WholeBodyQP, warm-started from tick to tick as in the diagram, one OpenBLAS
@@ -12,9 +12,12 @@ With ``--before SRC`` (a fallctl source tree, e.g. ``git archive`` of main) the 
 ratios new / old are printed, with the largest differences of the answers; not a test.
 With ``--solvers`` one QP per ``wbqp.solver`` replays the same ticks, alternately, and each
 solver's answers are compared with the first's (CoM acceleration J_com qddot + Jdot v).
+``--offsets RAD`` sets ``wbqp.reference_offset_rad`` of this tree's QPs (0: eq. 1's fixed
+reference, the law a tree before the moving references solves, for a same-law ratio).
 """
 
 import argparse
+import dataclasses
 import importlib.util
 import os
 import sys
@@ -84,6 +87,7 @@ def main():
     parser.add_argument("--before", default=None, help="fallctl source tree to compare with")
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--solvers", nargs="+", default=None, help="wbqp.solver values")
+    parser.add_argument("--offsets", type=float, default=None, help="wbqp.reference_offset_rad")
     args = parser.parse_args()
     if not args.no_pin:
         os.sched_setaffinity(0, {0})
@@ -92,9 +96,13 @@ def main():
     nv, joint_v_index, tau_max, compliant, max_points = data["qp_args"]
     H_diag = np.diag(data["qp_calls"][0][0][0])[joint_v_index]
     qp_args = (nv, joint_v_index, tau_max, compliant, H_diag, max_points)
-    qps = {"after": WholeBodyQP(*qp_args)}
+    base = WbqpConfig() if args.offsets is None else WbqpConfig(reference_offset_rad=args.offsets)
+    qps = {"after": WholeBodyQP(*qp_args, config=base)}
     if args.solvers:
-        qps = {name: WholeBodyQP(*qp_args, config=WbqpConfig(solver=name)) for name in args.solvers}
+        qps = {
+            name: WholeBodyQP(*qp_args, config=dataclasses.replace(base, solver=name))
+            for name in args.solvers
+        }
     if args.before:
         qps["before"] = load_old_qp(args.before)(*qp_args)
     times, results = replay(qps, data["qp_calls"], args.repeat)
