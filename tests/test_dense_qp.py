@@ -101,3 +101,29 @@ def test_a_solve_daqp_cannot_finish_is_redone_by_the_fallback_and_counted():
     alone = DaqpWithFallback(prog, None, iter_limit=1)
     r = alone.solve()
     assert not r.success and "IterationLimit" in r.status and alone.n_fallbacks == 1
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_a_working_set_warm_start_reaches_the_cold_optimum_in_fewer_iterations(seed):
+    """A sequence of perturbed programs (a tick's coefficients moving): started from the
+    last optimum's working set, DAQP reaches the optimum of a cold solve, with no more
+    iterations in total; a working set of the wrong size is ignored."""
+    prog, x, (Q, b, A, E) = random_program(seed, n=20, m=30, n_eq=2)
+    cost = prog.quadratic_costs()[0].evaluator()
+    rng = np.random.default_rng(seed)
+    working, warm_iterations, cold_iterations = None, 0, 0
+    for _ in range(10):
+        b = b + 0.05 * rng.normal(size=len(b))
+        cost.UpdateCoefficients(Q, b)
+        m = program_matrices(prog)
+        cold = daqp_solve(m)
+        warm = daqp_solve(m, None, working)
+        assert cold.success and warm.success
+        np.testing.assert_allclose(warm.x, cold.x, atol=1e-8)
+        assert np.all(np.isin(warm.working_set, [0, 1, 3]))  # active, at the lower bound
+        working = warm.working_set
+        warm_iterations += warm.iterations
+        cold_iterations += cold.iterations
+    assert warm_iterations <= cold_iterations
+    wrong_size = daqp_solve(m, None, np.ones(3, dtype=np.intc))
+    np.testing.assert_allclose(wrong_size.x, cold.x, atol=1e-8)
