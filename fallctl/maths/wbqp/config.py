@@ -86,7 +86,7 @@ class WbqpConfig:
     campaigns/reference_offsets.yaml (adaptive-mpc, this tree): at rest without a trunk or
     head strike 179 against 173 (8 gained, 2 lost), strikes 19 against 27, within the
     torque limits 195 against 198, all 200 within 1.1x both (largest 1.09 against 1.01).
-    On 40 falls of campaigns/g1_wall_mc.yaml: 27 against 1, strikes 11 against 38, within
+    On 40 falls of campaigns/g1_wall_mc.yaml: 30 against 2, strikes 9 against 38, within
     1.1x 38 against 20 (largest 1.19 against 2.43). 0.25 and 1.0 rad saved as many of the
     fixed reference's failed falls (8 and 7 of 28, on an earlier tree) as 0.5, with more
     torque above the limits on them (25 and 25 of 28 within, against 27 at 0.5).
