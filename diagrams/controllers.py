@@ -14,6 +14,7 @@ import numpy as np
 from fallctl.diagrams.planning import AddPlanner
 from fallctl.errors import ScenarioError
 from fallctl.maths.controller import PHASES
+from fallctl.maths.planner import period_stats
 from fallctl.maths.servo_stability import capped_damping
 from fallctl.systems.pd import PdController, stiff_pd_gains
 from fallctl.systems.planner_stages import LmpcSystem
@@ -197,13 +198,7 @@ def _adaptive_summary(extras, context, logs, robot) -> dict:
         "qp_solver_fallbacks": wbc.qp.n_solver_fallbacks,
         "qp_solve_time_median_ms": float(np.median(times) * 1e3),
         "qp_solve_time_p99_ms": float(np.percentile(times, 99) * 1e3),
-        "qp_tick_time_p50_ms": float(np.median(ticks) * 1e3),
-        "qp_tick_time_p99_ms": float(np.percentile(ticks, 99) * 1e3),
-        "qp_tick_time_max_ms": float(ticks.max() * 1e3),
-        "qp_ticks_over_period": int(np.count_nonzero(ticks > period)),
-        "qp_tick_cpu_time_p99_ms": float(np.percentile(cpu_ticks, 99) * 1e3),
-        "qp_tick_cpu_time_max_ms": float(cpu_ticks.max() * 1e3),
-        "qp_ticks_over_period_cpu": int(np.count_nonzero(cpu_ticks > period)),
+        **period_stats("qp_tick", ticks, period, cpu_ticks),
         # What the loop did with a late tick: the simulated clock waits for it, so its
         # command is applied as if on time (a robot would hold the previous command).
         "qp_overrun_action": "applied the late command (simulated)",

@@ -366,8 +366,33 @@ def sideways_speed(sdot0, normal) -> float | None:
     return abs(float(np.dot(sdot0, t))) / length
 
 
+def period_stats(stem: str, times_s, period_s: float, cpu_times_s=None) -> dict:
+    """Median, p99 and max [ms] of a periodic step's wall times, and the steps over the period.
+
+    Keys ``{stem}_time_p50_ms``, ``_p99_ms``, ``_max_ms`` and ``{stem}s_over_period``
+    (``stem``: "planner_step", "qp_tick"). With ``cpu_times_s`` (the same steps' CPU time,
+    the stepping thread's) also ``{stem}_cpu_time_p99_ms``, ``_max_ms`` and
+    ``{stem}s_over_period_cpu``: a step over the period by the wall clock but not by the
+    CPU clock waited for a core (another process), it was not slow. ``times_s`` must not
+    be empty.
+    """
+    times = np.asarray(times_s, dtype=float)
+    out = {
+        f"{stem}_time_p50_ms": float(np.median(times) * 1e3),
+        f"{stem}_time_p99_ms": float(np.percentile(times, 99) * 1e3),
+        f"{stem}_time_max_ms": float(times.max() * 1e3),
+        f"{stem}s_over_period": int(np.count_nonzero(times > period_s)),
+    }
+    if cpu_times_s is not None and len(cpu_times_s) == times.size:
+        cpu = np.asarray(cpu_times_s, dtype=float)
+        out[f"{stem}_cpu_time_p99_ms"] = float(np.percentile(cpu, 99) * 1e3)
+        out[f"{stem}_cpu_time_max_ms"] = float(cpu.max() * 1e3)
+        out[f"{stem}s_over_period_cpu"] = int(np.count_nonzero(cpu > period_s))
+    return out
+
+
 def deadline_stats(step_times_s: np.ndarray, period_s: float, cpu_times_s=None) -> dict:
-    """Median, p99 and max [ms] of planning-step wall times, and the steps over the period.
+    """The planning steps' count, period [ms] and :func:`period_stats` (stem "planner_step").
 
     Parameters
     ----------
@@ -376,27 +401,13 @@ def deadline_stats(step_times_s: np.ndarray, period_s: float, cpu_times_s=None) 
     period_s : float
         [s] The MPC period (the deadline of a step).
     cpu_times_s : (n,) array, optional
-        [s] The same steps' CPU time (the planner thread's): adds its p99, max and the
-        steps over the period by it. A step over the period by the wall clock but not by
-        the CPU clock waited for a core (another process), it was not slow.
+        [s] The same steps' CPU time (the planner thread's).
     """
     times = np.asarray(step_times_s, dtype=float)
     if times.size == 0:
         return {"planner_steps": 0, "planner_steps_over_period": 0}
-    cpu = {}
-    if cpu_times_s is not None and len(cpu_times_s) == times.size:
-        c = np.asarray(cpu_times_s, dtype=float)
-        cpu = {
-            "planner_step_cpu_time_p99_ms": float(np.percentile(c, 99) * 1e3),
-            "planner_step_cpu_time_max_ms": float(c.max() * 1e3),
-            "planner_steps_over_period_cpu": int(np.sum(c > period_s)),
-        }
     return {
         "planner_steps": int(times.size),
-        "planner_step_time_p50_ms": float(np.median(times) * 1e3),
-        "planner_step_time_p99_ms": float(np.percentile(times, 99) * 1e3),
-        "planner_step_time_max_ms": float(times.max() * 1e3),
         "planner_period_ms": float(period_s * 1e3),
-        "planner_steps_over_period": int(np.sum(times > period_s)),
-        **cpu,
+        **period_stats("planner_step", times, period_s, cpu_times_s),
     }

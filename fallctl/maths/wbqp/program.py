@@ -56,8 +56,8 @@ class WbqpProgram:
 
         ``tick``: the tick's terms (``steps.TickTerms``); ``qddot_lo_hi``: joint
         acceleration bounds [rad/s^2]; ``tau_bound``: |tau~| bound of the torque joints;
-        ``gain_ub``: (k, b) upper bounds (adaptive mode) or None; ``lambda_max``: bound
-        of each scaled generator weight of the tick's points.
+        ``gain_ub``: the upper bounds of (k, b, |p~|) (adaptive mode) or None;
+        ``lambda_max``: bound of each scaled generator weight of the tick's points.
 
         Returns the program's QP as written, in ``dense_qp.ProgramReader``'s order, for
         DAQP to solve without reading it back (a test checks it against the reader's).

@@ -405,10 +405,11 @@ class WholeBodyQP:
         them without reading the program back).
 
         DAQP (``dense_qp.DaqpWithFallback``, one per program: its bindings read once) with
-        Clarabel for the solves it cannot finish: a nearly singular program (IMPACT drops
-        every task but the gains': Hessian eigenvalues 2e-7 to 7e6 at the wall impact) can
-        take DAQP 10-18k iterations; the interior point solves it, at 5-10 ms, for that
-        tick only (``n_solver_fallbacks``).
+        Clarabel for the solves it cannot finish: before ``WbqpConfig.hessian_damping``, a
+        nearly singular program (IMPACT drops every task but the gains': Hessian
+        eigenvalues 2e-7 to 7e6 at the wall impact) took DAQP 10-18k iterations; the
+        interior point solves a miss, at 5-10 ms, for that tick only
+        (``n_solver_fallbacks``).
         """
         if self.config.solver == "daqp":
             if prog.daqp is None:

@@ -281,6 +281,8 @@ def gain_rows(scaling: GainScaling, v_S, cfg, delta_v: float, offsets: bool = Fa
 def offset_cap(delta_max: float, scaling: GainScaling) -> np.ndarray:
     """The factor c of |p~| <= c k that keeps |delta| <= delta_max (p = K delta = tau_max p~).
 
+    delta moves eq. 1's PD reference (fallctl's extension, ``WbqpConfig.reference_offset_rad``).
+
     K = tau_max / e^ k, so |tau_max p~| <= delta_max tau_max / e^ k: c = delta_max / e^.
     """
     return delta_max / scaling.e_hat
