@@ -110,7 +110,7 @@ def _add_adaptive(builder, scene, scenario, x0, command_input, handles, with_pla
         WholeBodyController(
             robot,
             scene.surfaces,
-            scenario.contact.mu,
+            scenario.contact.pyramid_mu,
             _joint_mass_diagonal(scene, handles["plant_context"]),
             q_init,
             scenario.control_period_s,

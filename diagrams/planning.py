@@ -27,7 +27,7 @@ def AddPlanner(
     config = config or scenario.planner_config()
     planner = ReducedModelPlanner(scene.robot, config)
     polytopes = builder.AddNamedSystem(
-        "planner_polytopes", PolytopeSystem(planner, scene.surfaces, scenario.contact.mu)
+        "planner_polytopes", PolytopeSystem(planner, scene.surfaces, scenario.contact.pyramid_mu)
     )
     fdqp = builder.AddNamedSystem("planner_fdqp", FdqpSystem(planner))
     lmpc = builder.AddNamedSystem(

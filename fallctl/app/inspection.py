@@ -41,8 +41,8 @@ def inspect_fall(scenario: Scenario, at: str | float = "impact", limbs=LIMB_NAME
     robot = fall.scene.robot
     planner = ReducedModelPlanner(robot, scenario.planner_config())
     surfaces = nearest_surfaces(snap, fall.scene.surfaces, limbs)
-    step = planner.plan(snap, limbs, surfaces, scenario.contact.mu)
-    return _dump(step, snap, robot, surfaces, scenario.contact.mu)
+    step = planner.plan(snap, limbs, surfaces, scenario.contact.pyramid_mu)
+    return _dump(step, snap, robot, surfaces, scenario.contact.pyramid_mu)
 
 
 def _dump(step: PlanStep, snap, robot, surfaces, mu) -> dict:

@@ -12,6 +12,7 @@ import dataclasses
 import math
 
 from fallctl.errors import ScenarioError
+from fallctl.maths.polytope.friction import PYRAMIDS
 from fallctl.model.spec import LIMB_NAMES
 
 # Stage-config fields that the Scenario fills in from its one source of each value
@@ -157,6 +158,16 @@ def check_plant(scenario) -> None:
         )
 
 
+def check_friction_pyramid(scenario) -> None:
+    """The planner's and the QP's friction pyramid is one fallctl knows."""
+    pyramid = scenario.contact.friction_pyramid
+    if pyramid not in PYRAMIDS:
+        _fail(
+            scenario,
+            f"contact.friction_pyramid '{pyramid}' is not one of " + ", ".join(PYRAMIDS),
+        )
+
+
 def check_derived_untouched(scenario) -> None:
     """No derived copy (DERIVED_KEYS) differs from its default: it would not be read."""
     for key, source in DERIVED_KEYS.items():
@@ -198,6 +209,7 @@ RULES = (
     check_wall,
     check_periods,
     check_plant,
+    check_friction_pyramid,
     check_derived_untouched,
     check_compliant_limbs,
     check_fdqp_capacity,

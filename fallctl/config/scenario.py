@@ -15,6 +15,7 @@ from fallctl.maths.fdqp.distribution import FdqpConfig
 from fallctl.maths.lmpc.config import LmpcConfig
 from fallctl.maths.lmpc.recombine import PAPER_REST_SPEED_MPS, STOP_SPEED_MPS
 from fallctl.maths.planner import PlannerConfig
+from fallctl.maths.polytope.friction import pyramid_mu
 from fallctl.maths.wbqp.qp import WbqpConfig
 
 
@@ -68,6 +69,10 @@ class ContactConfig:
     enough that a contact's combined (series) stiffness is the robot side's.
     ``relaxation_time_s`` [s] is SAP's linear (Kelvin-Voigt) dissipation time constant and
     ``dissipation_s_per_m`` [s/m] the Hunt-Crossley dissipation of the other solvers.
+    ``friction_pyramid``: the linearised cone the planner (eq. 12) and the whole-body QP
+    (eq. 1's generators) use for ``mu``, ``outer`` (eq. 12 as printed) or ``inner``
+    (``fallctl.maths.polytope.friction.pyramid_mu``); the plant's friction stays Coulomb's
+    cone of ``mu``. ``pyramid_mu`` is the coefficient they get.
     """
 
     mu: float = 0.7
@@ -76,6 +81,12 @@ class ContactConfig:
     environment_stiffness_N_per_m: float = 1.0e8
     relaxation_time_s: float = 0.01
     dissipation_s_per_m: float = 1.0
+    friction_pyramid: str = "outer"
+
+    @property
+    def pyramid_mu(self) -> float:
+        """The pyramid's coefficient for ``mu`` (``friction_pyramid``)."""
+        return pyramid_mu(self.mu, self.friction_pyramid)
 
 
 @dataclass

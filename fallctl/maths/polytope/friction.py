@@ -9,6 +9,13 @@ them from here, and so does the whole-body QP's contact-force parameterisation
 (``WholeBodyQP.generators``, which reorders the four edges to the column order its
 generator weights have always had).
 ``tests/test_friction.py`` checks them against a cone typed from its definition.
+
+Eq. 12 as printed bounds each tangential axis, |f_x|, |f_y| <= mu f_z: the pyramid
+*contains* Coulomb's cone, and along its diagonals it admits a tangential force of
+sqrt(2) mu f_z, 41 % more than the plant's isotropic friction gives. :func:`pyramid_mu`
+is the one home of the pyramid's coefficient: ``outer`` (the paper's) or ``inner`` (mu /
+sqrt(2), the pyramid inscribed in the cone: every force it admits is one the plant can
+hold, for 29 % less friction along its axes).
 """
 
 from __future__ import annotations
@@ -17,6 +24,22 @@ import numpy as np
 
 from fallctl.errors import LimbInputError
 from fallctl.maths.polytope.force_map import as_limb_array
+
+PYRAMIDS = ("outer", "inner")
+
+
+def pyramid_mu(mu: float, pyramid: str) -> float:
+    """The coefficient of eq. 12's pyramid for Coulomb friction ``mu``.
+
+    ``pyramid``: ``outer``, mu itself (eq. 12 as printed, circumscribing the cone), or
+    ``inner``, mu / sqrt(2) (inscribed: its diagonal edges lie on the cone).
+    """
+    if pyramid == "outer":
+        return float(mu)
+    if pyramid == "inner":
+        return float(mu) / np.sqrt(2.0)
+    raise ValueError(f"friction pyramid '{pyramid}' is not one of {', '.join(PYRAMIDS)}")
+
 
 _PYRAMID = np.array([[-1.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 1.0, 0.0]])
 
