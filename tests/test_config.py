@@ -210,6 +210,7 @@ def test_non_finite_walk_covers_nesting():
         ("control_period_s: 0.0042", r"control_period_s = 0.0042 is not a multiple"),
         ("mpc_period_s: 0.0155", r"mpc_period_s = 0.0155 is not a multiple"),
         ("plant: {discrete_contact_approximation: fast}", r"'fast' is not one of"),
+        ("contact: {friction_pyramid: round}", r"contact.friction_pyramid 'round' is not one"),
         ("controller: {compliant_limbs: [lf, xf]}", r"compliant_limbs: unknown limb 'xf'"),
         ("controller: {compliant_limbs: [lf, lf]}", r"compliant_limbs = \['lf', 'lf'\] names"),
         ("wbqp: {reference_offset_rad: -0.1}", r"WbqpConfig.reference_offset_rad = -0.1 must"),

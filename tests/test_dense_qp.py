@@ -1,10 +1,17 @@
 """DAQP on programs held in a MathematicalProgram, against Clarabel and by hand."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 from pydrake.solvers import ClarabelSolver, MathematicalProgram
 
-from fallctl.maths.dense_qp import DaqpWithFallback, daqp_solve, program_matrices
+from fallctl.maths.dense_qp import (
+    DaqpWithFallback,
+    LeastDistanceForm,
+    daqp_solve,
+    program_matrices,
+)
 
 
 def random_program(seed, n=12, m=8, n_eq=2):
@@ -127,3 +134,36 @@ def test_a_working_set_warm_start_reaches_the_cold_optimum_in_fewer_iterations(s
     assert warm_iterations <= cold_iterations
     wrong_size = daqp_solve(m, None, np.ones(3, dtype=np.intc))
     np.testing.assert_allclose(wrong_size.x, cold.x, atol=1e-8)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_least_distance_form_reaches_the_same_optimum_with_the_same_duals(seed):
+    """DAQP on the least-distance form (u = R x + v, identity Hessian) against DAQP on
+    the QP as given: the same x, cost and working set (box then rows, the same order), a
+    working set carried from one form to the other, and u = R x + v back and forth."""
+    prog, x, (Q, b, A, E) = random_program(seed, n=20, m=30, n_eq=2)
+    m = program_matrices(prog)
+    given = daqp_solve(m)
+    form = daqp_solve(m, least_distance=True)
+    assert given.success and form.success
+    np.testing.assert_allclose(form.x, given.x, atol=1e-9)
+    np.testing.assert_array_equal(form.working_set, given.working_set)
+    carried = daqp_solve(m, None, given.working_set, least_distance=True)
+    np.testing.assert_allclose(carried.x, given.x, atol=1e-9)
+    assert carried.iterations <= form.iterations
+    ldp = LeastDistanceForm.of(m)
+    np.testing.assert_allclose(ldp.R_inv.T @ Q @ ldp.R_inv, np.eye(20), atol=1e-9)
+    np.testing.assert_allclose(ldp.x_of(ldp.u_of(given.x)), given.x, atol=1e-12)
+    started = daqp_solve(m, given.x, least_distance=True)  # a primal start, mapped to u
+    np.testing.assert_allclose(started.x, given.x, atol=1e-9)
+
+
+def test_least_distance_form_of_a_singular_hessian_is_none_and_the_qp_is_solved_as_given():
+    prog, x, _ = random_program(0, n=6, m=4, n_eq=1)
+    m = program_matrices(prog)
+    singular = dataclasses.replace(m, Q=np.diag([1.0, 1.0, 1.0, 0.0, 0.0, 0.0]))
+    assert LeastDistanceForm.of(singular) is None
+    as_given = daqp_solve(singular, eps_prox=-1)
+    fallback = daqp_solve(singular, least_distance=True, eps_prox=-1)
+    assert as_given.success == fallback.success
+    np.testing.assert_allclose(fallback.x, as_given.x, atol=1e-12)

@@ -11,7 +11,7 @@ import pytest
 from scipy.optimize import nnls
 from scipy.spatial.transform import Rotation
 
-from fallctl.maths.polytope.friction import friction_pyramid, friction_pyramid_edges
+from fallctl.maths.polytope.friction import friction_pyramid, friction_pyramid_edges, pyramid_mu
 
 
 def in_typed_cone(F, mu, E_c, margin=0.0):
@@ -77,3 +77,38 @@ def test_a_planted_defect_fails_the_check():
     assert cone_mismatches(np.repeat(edges[:1], 4, axis=0), mu, E_c, rng) > 0
     assert cone_mismatches(friction_pyramid_edges(0.5 * mu, E_c), mu, E_c, rng) > 0
     assert cone_mismatches(edges[[0, 1, 2, 2]], mu, E_c, rng) > 0
+
+
+def coulomb_slack(F, mu, E_c):
+    """mu f_n - |f_t| of each force: >= 0 inside Coulomb's (round) cone."""
+    f = F @ E_c
+    return mu * f[:, 2] - np.hypot(f[:, 0], f[:, 1])
+
+
+@pytest.mark.parametrize("mu", [0.3, 0.7, 1.2])
+def test_inner_pyramid_lies_in_coulombs_cone_and_outer_contains_it(mu):
+    """Eq. 12 as printed circumscribes the cone; the inner pyramid is inscribed in it.
+
+    Outer: every diagonal edge has |f_t| / f_n = sqrt(2) mu (41 % beyond Coulomb), and a
+    force on the cone's boundary along any tangential direction is inside the pyramid.
+    Inner (mu / sqrt 2): every edge lies on the cone, so every non-negative combination of
+    the edges (random weights) is a force the plant's friction holds.
+    """
+    rng = np.random.default_rng(3)
+    E_c = Rotation.random(random_state=rng).as_matrix()
+    outer = friction_pyramid_edges(pyramid_mu(mu, "outer"), E_c)
+    inner = friction_pyramid_edges(pyramid_mu(mu, "inner"), E_c)
+    assert np.allclose(coulomb_slack(inner, mu, E_c), 0.0, atol=1e-12)
+    f = outer @ E_c
+    assert np.allclose(np.hypot(f[:, 0], f[:, 1]) / f[:, 2], np.sqrt(2.0) * mu)
+    combos = rng.uniform(0.0, 1.0, size=(500, 4)) @ inner
+    assert (coulomb_slack(combos, mu, E_c) >= -1e-12).all()
+    angle = rng.uniform(0.0, 2.0 * np.pi, 200)
+    boundary = np.column_stack([mu * np.cos(angle), mu * np.sin(angle), np.ones(200)]) @ E_c.T
+    rows = friction_pyramid(pyramid_mu(mu, "outer"), E_c)
+    assert (boundary @ rows.T <= 1e-12).all()
+
+
+def test_unknown_pyramid_is_refused_by_name():
+    with pytest.raises(ValueError, match="friction pyramid 'round'"):
+        pyramid_mu(0.7, "round")

@@ -35,10 +35,12 @@ from dataclasses import dataclass
 import daqp
 import numpy as np
 from pydrake.solvers import MathematicalProgram, SolutionResult, SolverInterface, SolverOptions
+from scipy.linalg import blas, lapack
 
 __all__ = [
     "DaqpWithFallback",
     "DenseQpResult",
+    "LeastDistanceForm",
     "ProgramReader",
     "QpMatrices",
     "ResultView",
@@ -186,10 +188,58 @@ def program_matrices(prog: MathematicalProgram) -> QpMatrices:
     return ProgramReader(prog).matrices()
 
 
+@dataclass(frozen=True)
+class LeastDistanceForm:
+    r"""A QP's least-distance form: min 0.5 |u|^2 s.t. the bounds, box first, as rows M u.
+
+    With Q = R^T R (Cholesky) and v = R^{-T} b, u = R x + v gives
+    0.5 x^T Q x + b^T x = 0.5 |u|^2 - 0.5 |v|^2, and every bound of x and row a^T x becomes
+    a row of M = [R^{-1}; A R^{-1}] with its bounds shifted by M v; x = R^{-1} (u - v).
+    This is the transformation DAQP makes itself at setup, in its own loops; made here
+    with LAPACK and BLAS, DAQP gets an identity Hessian, whose setup is nearly free. On
+    the 46 adaptive whole-body QP ticks of the paper's wall fall with reference offsets
+    (102-110 variables, 156 rows; ``benchmarks/bench_wbqp.py``) DAQP's setup was 0.53 ms
+    of a 0.7 ms solve; in this form a cold solve took 0.60 ms median against 0.92 (p99
+    0.87 against 1.60), with the same iterations and the same cost to 3e-14 relative.
+    DAQP's simple bounds become general rows, so its duals keep their order (box, then
+    rows) and a working set carries over between the two forms.
+    """
+
+    R_inv: np.ndarray
+    v: np.ndarray
+    M: np.ndarray
+    shift: np.ndarray
+
+    @classmethod
+    def of(cls, m: QpMatrices) -> LeastDistanceForm | None:
+        """The form of ``m``; None if Q is not positive definite (LAPACK dpotrf fails)."""
+        R, info = lapack.dpotrf(m.Q, lower=0, clean=1)
+        if info != 0:
+            return None
+        R_inv, info = lapack.dtrtri(R, lower=0)
+        if info != 0:
+            return None
+        v = blas.dtrsv(R, m.b, lower=0, trans=1)  # R^T v = b
+        n = len(m.b)
+        M = np.empty((n + m.A.shape[0], n))
+        M[:n] = R_inv
+        np.matmul(m.A, R_inv, out=M[n:])
+        return cls(R_inv, v, M, M @ v)
+
+    def x_of(self, u) -> np.ndarray:
+        """X = R^{-1} (u - v)."""
+        return self.R_inv @ (np.asarray(u, float) - self.v)
+
+    def u_of(self, x) -> np.ndarray:
+        """U = R x + v (R = inverse of ``R_inv``, solved rather than stored)."""
+        return np.linalg.solve(self.R_inv, np.asarray(x, float)) + self.v
+
+
 def daqp_solve(
     prog: MathematicalProgram | ProgramReader | QpMatrices,
     x_start=None,
     working_set: np.ndarray | None = None,
+    least_distance: bool = False,
     **settings,
 ) -> DenseQpResult:
     """Solve the convex QP ``prog`` with DAQP, warm-started at ``x_start``.
@@ -200,7 +250,9 @@ def daqp_solve(
     one it infers from ``x_start``: a dual active-set method gains little from a primal
     point whose active rows have moved with the new coefficients (DAQP's author says as
     much), and on the whole-body QP ticks of a fall with reference offsets the iterations
-    fell from 24 to 3 (median), to the same optimum (5e-8 relative at most). ``settings``
+    fell from 24 to 3 (median), to the same optimum (5e-8 relative at most).
+    ``least_distance``: hand DAQP the :class:`LeastDistanceForm` (for a large dense
+    Hessian; a Q that is not positive definite is solved as given). ``settings``
     go to DAQP (e.g. ``primal_tol``, ``iter_limit``). A failed solve is a result
     (``success`` False, ``status`` the exit's name), never an exception.
     """
@@ -223,9 +275,28 @@ def daqp_solve(
     if working_set is not None and working_set.shape == sense.shape:
         sense |= working_set
         primal = None  # the working set is the warm start
-    x, _, exitflag, info = daqp.solve(
-        m.Q, m.b, m.A, upper, lower, sense, primal_start=primal, **settings
-    )
+    form = LeastDistanceForm.of(m) if least_distance else None
+    if form is None:
+        x, _, exitflag, info = daqp.solve(
+            m.Q, m.b, m.A, upper, lower, sense, primal_start=primal, **settings
+        )
+    else:
+        for bounds in (upper, lower):  # shifted, then clipped again (inf stays inf)
+            bounds += form.shift
+            np.minimum(bounds, _DAQP_INF, out=bounds)
+            np.maximum(bounds, -_DAQP_INF, out=bounds)
+        n = len(m.b)
+        u, _, exitflag, info = daqp.solve(
+            np.eye(n),
+            np.zeros(n),
+            form.M,
+            upper,
+            lower,
+            sense,
+            primal_start=None if primal is None else form.u_of(primal),
+            **settings,
+        )
+        x = form.x_of(u)
     x = np.asarray(x, float)
     ok = exitflag in (1, 2) and bool(np.isfinite(x).all())
     fallback = start if start is not None else np.zeros_like(m.b)

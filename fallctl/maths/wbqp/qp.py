@@ -415,7 +415,12 @@ class WholeBodyQP:
             if prog.daqp is None:
                 fallback = self._fallback if self.config.daqp_miss == "clarabel" else None
                 prog.daqp = DaqpWithFallback(
-                    prog.prog, fallback, iter_limit=self.config.daqp_iter_limit
+                    prog.prog,
+                    fallback,
+                    iter_limit=self.config.daqp_iter_limit,
+                    # The adaptive mode's 100-110 variables: DAQP's own setup was most
+                    # of its solve. The standard mode's 79 gain nothing (0.10 -> 0.12 ms).
+                    least_distance=prog.layout.n_gain > 0,
                 )
             r = prog.daqp.solve(x_start, matrices)
             return r.success, r.x if r.success else x_start, r.status
