@@ -223,7 +223,8 @@ class LeastDistanceForm:
         n = len(m.b)
         M = np.empty((n + m.A.shape[0], n))
         M[:n] = R_inv
-        np.matmul(m.A, R_inv, out=M[n:])
+        if len(m.A):
+            M[n:] = blas.dtrmm(1.0, R_inv, m.A, side=1, lower=0)  # A R^-1, triangular
         return cls(R_inv, v, M, M @ v)
 
     def x_of(self, u) -> np.ndarray:
