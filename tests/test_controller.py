@@ -193,7 +193,7 @@ def solve_result(success: bool) -> WbqpResult:
     )
 
 
-def choose(success, phase, previous_phase, v=None, result=None, rest_elapsed=None):
+def choose(success, phase, previous_phase, v=None, result=None, rest_elapsed=None, config=CFG):
     """servo_choice at the phase's own posture (no position error), joint rates ``v``,
     after ``result`` (default: :func:`solve_result` of ``success``)."""
     v = np.zeros(4) if v is None else v
@@ -206,7 +206,7 @@ def choose(success, phase, previous_phase, v=None, result=None, rest_elapsed=Non
         compliant=COMPLIANT,
         standard_gains=STANDARD,
         tau_max=TAU_MAX,
-        config=CFG,
+        config=config,
         q_joints=posture,
         v_joints=v,
         rest_elapsed_s=rest_elapsed,
@@ -286,11 +286,15 @@ def test_the_first_rest_interval_holds_the_limits_for_any_velocity_in_the_band()
         q_moved = np.vstack([np.zeros(4), np.cumsum(qdot[:-1] * ds, axis=0)])
         tau = c.tau_ff + c.K * (ANCHOR.q - (ANCHOR.q + q_moved)) - c.B * qdot
         assert np.all(np.abs(tau) <= TAU_MAX + 1e-9)
-    # The band lasts rest_band_s: a later REST tick inside it is bounded the same way, the
-    # first one after it, the robot still, gets the stiff gains whole.
-    inside = choose(True, REST, REST, v, rest_elapsed=CFG.rest_band_s - CFG.wbqp.control_dt)
+    # By default the band holds for all of REST: a late REST tick is bounded the same way.
+    late = choose(True, REST, REST, v, rest_elapsed=10.0)
+    np.testing.assert_array_equal(late.K, c.K)
+    # With a finite rest_band_s a REST tick inside it is bounded the same way, the first
+    # one after it, the robot still, gets the stiff gains whole.
+    timed = dataclasses.replace(CFG, rest_band_s=0.02)
+    inside = choose(True, REST, REST, v, rest_elapsed=0.02 - CFG.wbqp.control_dt, config=timed)
     np.testing.assert_array_equal(inside.K, c.K)
-    still = choose(True, REST, REST, rest_elapsed=CFG.rest_band_s)
+    still = choose(True, REST, REST, rest_elapsed=0.02, config=timed)
     np.testing.assert_array_equal(still.K, STANDARD[0])
 
 

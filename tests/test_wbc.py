@@ -151,9 +151,11 @@ def test_torque_controlled_arms_command_the_qp_torque(setup):
     np.testing.assert_allclose(pd_law[legs], tau_qp[legs], atol=1e-9 * robot.tau_max.max())
 
 
-def test_without_planner_rest_starts_on_the_com_speed(setup):
+@pytest.mark.parametrize("rest_band_s", [0.02, None])
+def test_without_planner_rest_starts_on_the_com_speed(setup, rest_band_s):
     robot, snap, _, _, _, (K0, _) = setup
-    wbc, context = controller(setup, with_planner=False)
+    config = ControllerConfig(rest_band_s=rest_band_s)
+    wbc, context = controller(setup, with_planner=False, config=config)
     fix(wbc, context, robot, snap, touch=ALL_LIMBS, launched=True)
     tick(wbc, context)
     assert outputs(wbc, context)[0] == TRACK
@@ -166,15 +168,19 @@ def test_without_planner_rest_starts_on_the_com_speed(setup):
     np.testing.assert_array_equal(state.rest.s, snap.com)
     # The rest posture is the posture of the stop, held with the stiff gains.
     np.testing.assert_array_equal(command.q_ref, robot.joint_positions(slow.q))
-    # REST's first ticks (controller.rest_band_s) bound the stiff gains over the velocity
-    # band (a joint's velocity may change within an interval where the stiff servo takes
-    # over); the first tick after them gives them whole at this state.
+    # REST's ticks (all of them by default, else the first controller.rest_band_s) bound
+    # the stiff gains over the velocity band (a joint's velocity may change within an
+    # interval where the stiff servo takes over); a finite band's first tick after it
+    # gives them whole at this state.
     assert np.all(command.K <= K0) and np.any(command.K < K0)
-    n_band = round(ControllerConfig().rest_band_s / PERIOD_S)
+    n_band = round((rest_band_s or 0.02) / PERIOD_S)
     tick(wbc, context, n_band - 1)
     assert np.any(outputs(wbc, context)[1].K < K0)
     tick(wbc, context)
-    np.testing.assert_array_equal(outputs(wbc, context)[1].K, K0)
+    if rest_band_s is None:
+        assert np.any(outputs(wbc, context)[1].K < K0)
+    else:
+        np.testing.assert_array_equal(outputs(wbc, context)[1].K, K0)
 
 
 def test_failed_solves_hold_or_fall_back(setup):

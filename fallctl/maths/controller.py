@@ -88,16 +88,24 @@ class ControllerConfig:
     lost) and the strikes from 27 to 16, mostly falls going sideways along the wall (at
     0.3 m/s and more, 15 of 24 against 5), with 195 against 197 falls within the torque
     limits (largest 1.11, a wrist as REST starts).
-    ``rest_band_s`` [s]: for this long after REST starts (its first tick always), the
-    stiff gains are scaled for any joint velocity within ``wbqp.servo_velocity_jump`` of
-    the tick's over the coming interval, not only for the tick's: the stiff servo takes
-    over a torque the adaptive law held, and the joint's velocity changes within the
-    first intervals more than its tick value says. On the 200 falls of
-    campaigns/wall_mc.yaml (adaptive-mpc), the first interval only (0.005): 196 falls
-    within the torque limits against 195 without the band, no rest changed; 0.02 s: 197,
-    no rest changed. With ``wbqp.reference_offset_rad`` 0.5: 190 (no band), 195 (0.005 s,
-    largest 1.13 at the second REST tick) and 196 (0.02 s, all 200 within 1.1x, largest
-    1.09).
+    ``rest_band_s`` [s] or None: in REST (None, the default: all of it; a number: for
+    that long after REST starts, its first tick always) the stiff gains are scaled for
+    any joint velocity within ``wbqp.servo_velocity_jump`` of the tick's over the coming
+    interval, not only for the tick's. Two reasons the tick's velocity does not bound the
+    interval's: the stiff servo takes over a torque the adaptive law held, and the
+    joint's velocity changes within REST's first intervals more than its tick value
+    says; and a hand resting at the edge of its friction cone sticks and slips every
+    other 1 ms step, its wrist's velocity alternating within each interval (a G1 wrist
+    pitch went 0.99 -> 1.03 tau_max within the interval, 1.4 s into REST). On the 200
+    falls of campaigns/wall_mc.yaml (adaptive-mpc, fixed references): the first interval
+    only (0.005): 196 falls within the torque limits against 195 without the band, no
+    rest changed; 0.02 s: 197, no rest changed. With ``wbqp.reference_offset_rad`` 0.5:
+    190 (no band), 195 (0.005 s, largest 1.13 at the second REST tick), 195 (0.02 s, all
+    200 within 1.1x, largest 1.09) and 199 (all of REST, largest 1.003), the same 179
+    rests without a strike and 19 strikes as with 0.02 s; on the G1's 40 falls
+    (campaigns/g1_offsets.yaml) 20 within the limits against 11, the same 28 rests. The
+    price: a joint whose feed-forward is within B servo_velocity_jump of its limit gets
+    its stiff gains scaled down even when still.
     """
 
     w_posture_pre: float = 1.0
@@ -115,7 +123,7 @@ class ControllerConfig:
     wbqp: WbqpConfig = field(default_factory=WbqpConfig)
     angular_momentum: bool = False
     compliant_limbs: tuple[str, ...] = LIMB_NAMES
-    rest_band_s: float = 0.02
+    rest_band_s: float | None = None
 
 
 @dataclass(frozen=True)
@@ -383,7 +391,8 @@ def servo_choice(
         The joints' positions [rad] and velocities [rad/s] at this tick.
     rest_elapsed_s : float or None
         Time since REST started [s] (0 on its first tick), None outside REST: the stiff
-        gains are bounded over the velocity band while it is below ``rest_band_s``.
+        gains are bounded over the velocity band while it is below ``rest_band_s``
+        (throughout REST when that is None).
 
     Returns
     -------
@@ -398,8 +407,8 @@ def servo_choice(
         posture gains of the QP). The stiff gains are scaled down per joint, only as far
         as keeping the commanded torque within the limits over the coming interval needs
         (:func:`~fallctl.maths.wbqp.servo_bound.fixed_gain_scale`: a joint still moving
-        fast when REST starts; on REST's first tick over the velocity band
-        ``wbqp.servo_velocity_jump`` too); a still robot gets them whole after it.
+        fast when REST starts; in REST over the velocity band ``wbqp.servo_velocity_jump``
+        too, for ``rest_band_s``); a still robot away from its limits gets them whole.
         Failed, adaptive, with no adaptive command before: the compliant
         fallback gains around q_impact. Failed otherwise: hold the last command.
     """
@@ -422,7 +431,8 @@ def servo_choice(
             # the stiff servo takes over a torque the adaptive law held, and the joint's
             # velocity can change within an interval more than its tick value says.
             entering = previous_phase in (IMPACT, TRACK) or (
-                rest_elapsed_s is not None and rest_elapsed_s < config.rest_band_s - 1e-9
+                rest_elapsed_s is not None
+                and (config.rest_band_s is None or rest_elapsed_s < config.rest_band_s - 1e-9)
             )
             band = config.wbqp.servo_velocity_jump if entering else 0.0
             c = fixed_gain_scale(K0, B0, e, v_joints, result.tau, tau_max, h, band)

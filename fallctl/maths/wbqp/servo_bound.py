@@ -144,12 +144,13 @@ def fixed_gain_scale(K, B, e, qdot, tau_ff, tau_max, h: float, delta_v=0.0) -> n
     ``delta_v`` [rad/s] (scalar or per joint), the velocity band of the adaptive rows: the
     bound then holds for any velocity within delta_v of the tick's over the interval,
     |P(s)| <= |P_0(s)| + B delta_v (+ K delta_v h at s = h), and c <= (tau_max - |tau_ff|)
-    / (|P_0(s)| + those terms). For REST's first intervals (``controller.rest_band_s``,
-    where the figures are), when the stiff servo takes over the torque the adaptive law
-    held and the joint's velocity changes within an interval more than its tick value
-    says: the largest peak of the 200 falls of campaigns/wall_mc.yaml with reference
-    offsets (``WbqpConfig.reference_offset_rad`` 0.5), 1.25 tau_max on a hip, rose from
-    0.39 to 1.25 tau_max within the first 4 ms of REST.
+    / (|P_0(s)| + those terms). For REST's intervals (``controller.rest_band_s``, where
+    the figures are), where the stiff servo takes over the torque the adaptive law held
+    and a joint's velocity changes within an interval more than its tick value says (and
+    a hand at the edge of its friction cone sticks and slips within it): the largest
+    peak of the 200 falls of campaigns/wall_mc.yaml with reference offsets
+    (``WbqpConfig.reference_offset_rad`` 0.5), 1.25 tau_max on a hip, rose from 0.39 to
+    1.25 tau_max within the first 4 ms of REST.
     """
     K, B, e, qdot = (np.asarray(a, float) for a in (K, B, e, qdot))
     tau_ff, tau_max = np.asarray(tau_ff, float), np.asarray(tau_max, float)
