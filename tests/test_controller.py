@@ -193,7 +193,16 @@ def solve_result(success: bool) -> WbqpResult:
     )
 
 
-def choose(success, phase, previous_phase, v=None, result=None, rest_elapsed=None, config=CFG):
+def choose(
+    success,
+    phase,
+    previous_phase,
+    v=None,
+    result=None,
+    rest_elapsed=None,
+    config=CFG,
+    v_change=None,
+):
     """servo_choice at the phase's own posture (no position error), joint rates ``v``,
     after ``result`` (default: :func:`solve_result` of ``success``)."""
     v = np.zeros(4) if v is None else v
@@ -210,6 +219,7 @@ def choose(success, phase, previous_phase, v=None, result=None, rest_elapsed=Non
         q_joints=posture,
         v_joints=v,
         rest_elapsed_s=rest_elapsed,
+        v_change=v_change,
     )
 
 
@@ -296,6 +306,37 @@ def test_the_first_rest_interval_holds_the_limits_for_any_velocity_in_the_band()
     np.testing.assert_array_equal(inside.K, c.K)
     still = choose(True, REST, REST, rest_elapsed=0.02, config=timed)
     np.testing.assert_array_equal(still.K, STANDARD[0])
+
+
+def test_pre_holds_the_limits_for_a_velocity_changing_as_much_as_over_the_last_interval():
+    """PRE, a push accelerating the joints: the tick's velocity v and the last interval's
+    change dv = v - v_previous. Along velocity paths that keep changing at up to that
+    rate (|qdot(s) - v| <= |dv|, integrated on a 0.1 ms grid) every joint's command
+    tau_ff + K e(s) - B qdot(s) stays within its limit with v_change given; without it
+    (the tick's velocity extrapolated, no band) some path exceeds one."""
+    rng = np.random.default_rng(5)
+    result = dataclasses.replace(solve_result(True), tau=np.array([99.5, -49.5, 19.5, -9.5]))
+    v, dv = np.array([-0.01, 0.01, -0.01, 0.01]), np.full(4, 0.02)
+    h, ds = CFG.wbqp.control_dt, 1e-4
+    s = np.arange(0.0, h + ds / 2, ds)
+
+    def worst(choice):
+        excess = -np.inf
+        for _ in range(300):
+            step = np.clip(np.cumsum(rng.normal(0, 0.3, (len(s), 4)) * dv, axis=0), -dv, dv)
+            step[0] = 0.0
+            qdot = v + step
+            q_moved = np.vstack([np.zeros(4), np.cumsum(qdot[:-1] * ds, axis=0)])
+            tau = choice.tau_ff - choice.K * q_moved - choice.B * qdot
+            excess = max(excess, float(np.max(np.abs(tau) - TAU_MAX)))
+        return excess
+
+    banded = choose(True, PRE, PRE, v, result=result, v_change=dv)
+    assert worst(banded) <= 1e-9
+    assert np.all(banded.K <= STANDARD[0]) and np.any(banded.K < STANDARD[0])
+    assert worst(choose(True, PRE, PRE, v, result=result)) > 1e-3
+    still = choose(True, PRE, PRE, result=solve_result(True), v_change=np.zeros(4))
+    np.testing.assert_array_equal(still.K, STANDARD[0])  # far from the limits, still
 
 
 @pytest.mark.parametrize("phase", [IMPACT, TRACK])

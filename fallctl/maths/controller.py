@@ -365,6 +365,7 @@ def servo_choice(
     q_joints,
     v_joints,
     rest_elapsed_s: float | None = None,
+    v_change=None,
 ) -> ServoChoice:
     """The servo command after a solve of eq. 1, or the fallback when it failed.
 
@@ -393,6 +394,11 @@ def servo_choice(
         Time since REST started [s] (0 on its first tick), None outside REST: the stiff
         gains are bounded over the velocity band while it is below ``rest_band_s``
         (throughout REST when that is None).
+    v_change : array_like or None
+        |qdot - qdot of the previous tick| [rad/s] per joint (None: no previous tick):
+        the standard mode bounds its stiff gains for any velocity within that much of
+        the tick's over the coming interval too, the velocity change the last interval
+        had (a push accelerating a joint held at its limit).
 
     Returns
     -------
@@ -435,6 +441,8 @@ def servo_choice(
                 and (config.rest_band_s is None or rest_elapsed_s < config.rest_band_s - 1e-9)
             )
             band = config.wbqp.servo_velocity_jump if entering else 0.0
+            if v_change is not None:
+                band = np.maximum(band, np.abs(np.asarray(v_change, float)))
             c = fixed_gain_scale(K0, B0, e, v_joints, result.tau, tau_max, h, band)
             command = (plan.tasks.q_ref, K0 * c, B0 * c, result.tau)
         return ServoChoice(SOLVED, *command, result.K, result.B, result.tau)

@@ -57,6 +57,7 @@ class ControllerState:
     last_stats: tuple = (0.0, 1.0, 0.0, 0.0, 0.0)
     rest: RestAnchor | None = None
     failures: list = field(default_factory=list)
+    v: np.ndarray | None = None  # the joint velocities of the last tick [rad/s]
 
     def __deepcopy__(self, memo):
         # Drake clones an abstract state with copy.deepcopy twice per update (1200 clones
@@ -245,9 +246,11 @@ class WholeBodyController(LeafSystem):
             q_joints=q,
             v_joints=v,
             rest_elapsed_s=None if rest is None else t - rest.t,
+            v_change=None if old.v is None else v - old.v,
         )
         new = replace(
             old,
+            v=v,
             phase=phase,
             n_solves=old.n_solves + 1,
             rest=rest,
