@@ -296,16 +296,16 @@ def test_the_first_rest_interval_holds_the_limits_for_any_velocity_in_the_band()
         q_moved = np.vstack([np.zeros(4), np.cumsum(qdot[:-1] * ds, axis=0)])
         tau = c.tau_ff + c.K * (ANCHOR.q - (ANCHOR.q + q_moved)) - c.B * qdot
         assert np.all(np.abs(tau) <= TAU_MAX + 1e-9)
-    # By default the band holds for all of REST: a late REST tick is bounded the same way.
-    late = choose(True, REST, REST, v, rest_elapsed=10.0)
-    np.testing.assert_array_equal(late.K, c.K)
-    # With a finite rest_band_s a REST tick inside it is bounded the same way, the first
-    # one after it, the robot still, gets the stiff gains whole.
-    timed = dataclasses.replace(CFG, rest_band_s=0.02)
-    inside = choose(True, REST, REST, v, rest_elapsed=0.02 - CFG.wbqp.control_dt, config=timed)
+    # The band lasts rest_band_s: a later REST tick inside it is bounded the same way, the
+    # first one after it, the robot still, gets the stiff gains whole.
+    inside = choose(True, REST, REST, v, rest_elapsed=CFG.rest_band_s - CFG.wbqp.control_dt)
     np.testing.assert_array_equal(inside.K, c.K)
-    still = choose(True, REST, REST, rest_elapsed=0.02, config=timed)
+    still = choose(True, REST, REST, rest_elapsed=CFG.rest_band_s)
     np.testing.assert_array_equal(still.K, STANDARD[0])
+    # rest_band_s None: the band holds for all of REST, a late tick bounded the same way.
+    always = dataclasses.replace(CFG, rest_band_s=None)
+    late = choose(True, REST, REST, v, rest_elapsed=10.0, config=always)
+    np.testing.assert_array_equal(late.K, c.K)
 
 
 def test_pre_holds_the_limits_for_a_velocity_changing_as_much_as_over_the_last_interval():

@@ -88,24 +88,26 @@ class ControllerConfig:
     lost) and the strikes from 27 to 16, mostly falls going sideways along the wall (at
     0.3 m/s and more, 15 of 24 against 5), with 195 against 197 falls within the torque
     limits (largest 1.11, a wrist as REST starts).
-    ``rest_band_s`` [s] or None: in REST (None, the default: all of it; a number: for
-    that long after REST starts, its first tick always) the stiff gains are scaled for
-    any joint velocity within ``wbqp.servo_velocity_jump`` of the tick's over the coming
-    interval, not only for the tick's. Two reasons the tick's velocity does not bound the
-    interval's: the stiff servo takes over a torque the adaptive law held, and the
-    joint's velocity changes within REST's first intervals more than its tick value
-    says; and a hand resting at the edge of its friction cone sticks and slips every
-    other 1 ms step, its wrist's velocity alternating within each interval (a G1 wrist
-    pitch went 0.99 -> 1.03 tau_max within the interval, 1.4 s into REST). On the 200
-    falls of campaigns/wall_mc.yaml (adaptive-mpc, fixed references): the first interval
-    only (0.005): 196 falls within the torque limits against 195 without the band, no
-    rest changed; 0.02 s: 197, no rest changed. With ``wbqp.reference_offset_rad`` 0.5:
-    190 (no band), 195 (0.005 s, largest 1.13 at the second REST tick), 195 (0.02 s, all
-    200 within 1.1x, largest 1.09) and 199 (all of REST, largest 1.003), the same 179
-    rests without a strike and 19 strikes as with 0.02 s; on the G1's 40 falls
-    (campaigns/g1_offsets.yaml) 20 within the limits against 11, the same 28 rests. The
-    price: a joint whose feed-forward is within B servo_velocity_jump of its limit gets
-    its stiff gains scaled down even when still.
+    ``rest_band_s`` [s] or None: for this long after REST starts (its first tick always;
+    None: all of REST) the stiff gains are scaled for any joint velocity within
+    ``wbqp.servo_velocity_jump`` of the tick's over the coming interval, not only for the
+    tick's: the stiff servo takes over a torque the adaptive law held, and the joint's
+    velocity changes within the first intervals more than its tick value says. Later in
+    REST a hand resting at the edge of its friction cone can stick and slip every other
+    1 ms step, its wrist's velocity alternating within each interval (a G1 wrist pitch
+    went 0.99 -> 1.03 tau_max within an interval, 1.4 s into REST), which None covers. On
+    the 200 falls of campaigns/wall_mc.yaml (adaptive-mpc, fixed references): the first
+    interval only (0.005): 196 falls within the torque limits against 195 without the
+    band, no rest changed; 0.02 s: 197, no rest changed. With moving references
+    (``wbqp.reference_offset_rad`` 0.5) and the last interval's velocity change
+    (``servo_choice``'s ``v_change``): 199 within the limits with 0.02 s and with None
+    (195 with 0.02 s before the velocity change), the same 179 rests without a strike;
+    on the 100 falls of campaigns/wall_wide.yaml 82 rests with 0.02 s, 80 with None (two
+    falls still creeping at 2-4 cm/s at 3 s), every fall within the limits both ways; on
+    the G1's 40 falls (campaigns/g1_offsets.yaml) 18 within the limits with 0.02 s, 23
+    with None (11 before the velocity change), the same 28 rests. The price of None: a
+    joint whose feed-forward is within B servo_velocity_jump of its limit holds its rest
+    posture with scaled-down stiff gains.
     """
 
     w_posture_pre: float = 1.0
@@ -123,7 +125,7 @@ class ControllerConfig:
     wbqp: WbqpConfig = field(default_factory=WbqpConfig)
     angular_momentum: bool = False
     compliant_limbs: tuple[str, ...] = LIMB_NAMES
-    rest_band_s: float | None = None
+    rest_band_s: float | None = 0.02
 
 
 @dataclass(frozen=True)
@@ -413,8 +415,9 @@ def servo_choice(
         posture gains of the QP). The stiff gains are scaled down per joint, only as far
         as keeping the commanded torque within the limits over the coming interval needs
         (:func:`~fallctl.maths.wbqp.servo_bound.fixed_gain_scale`: a joint still moving
-        fast when REST starts; in REST over the velocity band ``wbqp.servo_velocity_jump``
-        too, for ``rest_band_s``); a still robot away from its limits gets them whole.
+        fast when REST starts; over the velocity band ``wbqp.servo_velocity_jump`` too
+        for REST's first ``rest_band_s``, and over ``v_change``); a still robot gets them
+        whole after it.
         Failed, adaptive, with no adaptive command before: the compliant
         fallback gains around q_impact. Failed otherwise: hold the last command.
     """
