@@ -2,6 +2,8 @@
 # G1: the first 40 falls of g1_wall_mc.yaml (same seed, sampler and ranges), adaptive-mpc.
 # fallctl campaign campaigns/g1_offsets.yaml [--samples N] [--out DIR]
 # python benchmarks/paired_campaigns.py DIR:adaptive-mpc@paper DIR:adaptive-mpc@offset
+# rest_band: the REST servo band throughout (controller.rest_band_s: null), the G1's
+# better choice (README, "Where this departs from the paper").
 name: g1_offsets
 base: wall_fall
 robot: g1
@@ -22,3 +24,4 @@ vary:
 variants:
   paper: {wbqp.reference_offset_rad: 0.0}
   offset: {}
+  rest_band: {controller.rest_band_s: null}
