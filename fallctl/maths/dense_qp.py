@@ -200,9 +200,11 @@ class LeastDistanceForm:
     the 46 adaptive whole-body QP ticks of the paper's wall fall with reference offsets
     (102-110 variables, 156 rows; ``benchmarks/bench_wbqp.py``) DAQP's setup was 0.53 ms
     of a 0.7 ms solve; in this form a cold solve took 0.60 ms median against 0.92 (p99
-    0.87 against 1.60), with the same iterations and the same cost to 3e-14 relative.
-    DAQP's simple bounds become general rows, so its duals keep their order (box, then
-    rows) and a working set carries over between the two forms.
+    0.87 against 1.60), with the same iterations and the same cost to 3e-14 relative; in
+    the loop's replay (working-set starts, two runs) the adaptive solve took 0.50-0.59 ms
+    median against 0.76-0.82. DAQP's simple bounds become general rows, so its duals
+    keep their order (box, then rows) and a working set carries over between the two
+    forms.
     """
 
     R_inv: np.ndarray
@@ -228,11 +230,11 @@ class LeastDistanceForm:
         return cls(R_inv, v, M, M @ v)
 
     def x_of(self, u) -> np.ndarray:
-        """X = R^{-1} (u - v)."""
+        """The QP's point of the least-distance point ``u``: R^{-1} (u - v)."""
         return self.R_inv @ (np.asarray(u, float) - self.v)
 
     def u_of(self, x) -> np.ndarray:
-        """U = R x + v (R = inverse of ``R_inv``, solved rather than stored)."""
+        """The least-distance point of the QP's point ``x``: R x + v (R solved for, not kept)."""
         return np.linalg.solve(self.R_inv, np.asarray(x, float)) + self.v
 
 

@@ -127,8 +127,8 @@ def fixed_gain_scale(K, B, e, qdot, tau_ff, tau_max, h: float, delta_v=0.0) -> n
     The standard mode (PRE, REST) commands fixed stiff gains (K, B) around its posture
     with the QP torque ``tau_ff`` as feed-forward: tau(s) = tau_ff + c P(s), P(s) =
     K (e - qdot s) - B qdot over the interval [0, h] with q extrapolated at its tick rate
-    (no band: no limb lands in these phases). P is affine in s, so the two ends bound it,
-    and the largest c with -tau_max <= tau_ff + c P <= tau_max at both is
+    (no landing band: no limb lands in these phases). P is affine in s, so the two ends
+    bound it, and the largest c with -tau_max <= tau_ff + c P <= tau_max at both is
 
     .. math::
 
@@ -150,7 +150,9 @@ def fixed_gain_scale(K, B, e, qdot, tau_ff, tau_max, h: float, delta_v=0.0) -> n
     a hand at the edge of its friction cone sticks and slips within it): the largest
     peak of the 200 falls of campaigns/wall_mc.yaml with reference offsets
     (``WbqpConfig.reference_offset_rad`` 0.5), 1.25 tau_max on a hip, rose from 0.39 to
-    1.25 tau_max within the first 4 ms of REST.
+    1.25 tau_max within the first 4 ms of REST. The controller also passes each joint's
+    velocity change over the last interval (``controller.servo_choice``'s ``v_change``):
+    a push accelerating a joint held at its limit.
     """
     K, B, e, qdot = (np.asarray(a, float) for a in (K, B, e, qdot))
     tau_ff, tau_max = np.asarray(tau_ff, float), np.asarray(tau_max, float)
