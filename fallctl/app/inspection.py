@@ -42,10 +42,16 @@ def inspect_fall(scenario: Scenario, at: str | float = "impact", limbs=LIMB_NAME
     planner = ReducedModelPlanner(robot, scenario.planner_config())
     surfaces = nearest_surfaces(snap, fall.scene.surfaces, limbs)
     step = planner.plan(snap, limbs, surfaces, scenario.contact.pyramid_mu)
-    return _dump(step, snap, robot, surfaces, scenario.contact.pyramid_mu)
+    return _dump(step, snap, robot, surfaces, scenario.contact)
 
 
-def _dump(step: PlanStep, snap, robot, surfaces, mu) -> dict:
+def _dump(step: PlanStep, snap, robot, surfaces, contact) -> dict:
+    """The dict of :func:`inspect_fall`.
+
+    Each limb's ``mu`` is eq. 12's coefficient as the polytope used it
+    (``contact.pyramid_mu``), beside the plant's Coulomb ``coulomb_mu``.
+    """
+
     def arr(x):
         return np.asarray(x).tolist()
 
@@ -80,7 +86,9 @@ def _dump(step: PlanStep, snap, robot, surfaces, mu) -> dict:
             "J_c": arr(J_c),
             "Jdot_v_c": arr(Jd_c),
             "c_c": arr(c_c),
-            "mu": mu,
+            "mu": contact.pyramid_mu,
+            "coulomb_mu": contact.mu,
+            "friction_pyramid": contact.friction_pyramid,
             "surface": surfaces[c].name,
             "E_c": arr(surfaces[c].E),
         }
