@@ -256,3 +256,25 @@ def test_program_hands_daqp_its_own_qp_to_the_bit(setup, adaptive, offsets):
         read = program_matrices(program.prog)
         for field in ("Q", "b", "x_lower", "x_upper", "A", "lower", "upper"):
             np.testing.assert_array_equal(getattr(program.matrices, field), getattr(read, field))
+
+
+def test_reach_task_drives_a_lifted_foot_toward_its_target(setup):
+    """At the wall impact with the left foot taken off the contacts, the reach task
+    (wbqp.reach) brings the foot's corner accelerations toward the task's a_k: nearer
+    them than without it, and the sole's mean normal acceleration toward the floor."""
+    from fallctl.maths.surfaces import ground_surface
+    from fallctl.maths.wbqp.reach import reach_task
+
+    robot, snap, qp, points, where, compliant = with_config(setup, w_reach=10.0)
+    lifted = [p for p in points if p.limb != "lf"]
+    surfaces = {c: ground_surface() for c in LIMB_NAMES}
+    J, a = reach_task(snap, surfaces, ["lf"], qp.config)
+    residual, normal = {}, {}
+    for name, reach in (("without", None), ("with", (J, a))):
+        r, _, _, _ = solve((robot, snap, qp, lifted, where, compliant), True, reach=reach)
+        assert r.success
+        accel = J @ r.qddot + snap.Jdot_v_corners["lf"]
+        residual[name] = np.linalg.norm(J @ r.qddot - a)
+        normal[name] = accel.reshape(4, 3)[:, 2].mean()
+    assert residual["with"] < 0.5 * residual["without"]
+    assert normal["with"] < normal["without"]

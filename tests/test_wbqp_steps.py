@@ -91,10 +91,11 @@ def test_cost_is_the_sum_of_the_task_residuals():
     A, a0, _ = eliminate_dynamics(
         H, c, generalized_force_map(points, [np.eye(3)[:, [0, 1, 2, 2]]] * 2, T, jv, 5)
     )
-    cfg = WbqpConfig()
+    cfg = WbqpConfig(w_reach=3.0)
     J_com, Jd_com, s = RNG.normal(size=(3, 5)), RNG.normal(size=3), RNG.normal(size=3)
     q, v, q_ref = RNG.normal(size=3), RNG.normal(size=3), RNG.normal(size=3)
-    tasks = Tasks(com=(s + 0.1, np.zeros(3), np.zeros(3)), q_ref=q_ref)
+    J_reach, a_reach = RNG.normal(size=(6, 5)), RNG.normal(size=6)
+    tasks = Tasks(com=(s + 0.1, np.zeros(3), np.zeros(3)), q_ref=q_ref, reach=(J_reach, a_reach))
     W, r = acceleration_tasks(cfg, tasks, 5, jv, q, v, points, (s, np.zeros(3), J_com, Jd_com))
     Q, b = quadratic_cost(A, a0, W, r)
 
@@ -104,6 +105,7 @@ def test_cost_is_the_sum_of_the_task_residuals():
         a_post = cfg.posture_kp * (q_ref - q) - cfg.posture_kd * v
         total = cfg.w_qddot * qdd @ qdd + cfg.w_com * np.sum((J_com @ qdd - a_com) ** 2)
         total += cfg.w_posture * np.sum((qdd[jv] - a_post) ** 2)
+        total += cfg.w_reach * np.sum((J_reach @ qdd - a_reach) ** 2)
         for p in points:
             a_p = -(p.Jdot_v + cfg.contact_damping * p.velocity)
             total += cfg.w_contact * np.sum((p.J @ qdd - a_p) ** 2)

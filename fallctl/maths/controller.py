@@ -205,10 +205,16 @@ def rest_anchor(phase: int, anchor: RestAnchor | None, t: float, s, q_joints) ->
 
 @dataclass(frozen=True)
 class PhaseTasks:
-    """The whole-body QP's tasks for a phase and its mode (adaptive: K, B variables)."""
+    """The whole-body QP's tasks for a phase and its mode (adaptive: K, B variables).
+
+    ``reach``: the phase brings the limbs off their surfaces onto them (the controller
+    adds the reach task of :mod:`fallctl.maths.wbqp.reach`, which needs the tick's
+    contacts and corners).
+    """
 
     tasks: Tasks
     adaptive: bool
+    reach: bool = False
 
 
 def phase_tasks(
@@ -250,7 +256,8 @@ def phase_tasks(
         IMPACT: adaptive QP with only the gain minimisation ``w_gain`` (the acceleration
         regulariser too is removed: w_qddot = 0; the contacts stay).
         TRACK: adaptive QP, CoM task on the plan (or sdot_ref = sddot_ref = 0 at the
-        current s without a planner), posture q_impact at ``w_posture_track``, ``w_gain``.
+        current s without a planner), posture q_impact at ``w_posture_track``, ``w_gain``,
+        and the reach task on the limbs off their surfaces when ``wbqp.w_reach`` > 0.
         REST: standard QP, CoM set-point, posture of the rest anchor at
         ``w_posture_rest`` with the PRE posture gains. TRACK and REST add the
         angular-momentum damping task (L_ref = 0) when ``config.angular_momentum``.
@@ -298,6 +305,7 @@ def _track_tasks(config: ControllerConfig, q_impact, com_now, com_ref) -> PhaseT
             L_ref=np.zeros(3) if config.angular_momentum else None,
         ),
         adaptive=True,
+        reach=config.wbqp.w_reach > 0.0,
     )
 
 

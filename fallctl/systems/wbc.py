@@ -37,6 +37,7 @@ from fallctl.maths.controller import (
 from fallctl.maths.planner import nearest_surfaces
 from fallctl.maths.wbqp.impact_band import landing_floor
 from fallctl.maths.wbqp.qp import ContactPoint, WholeBodyQP
+from fallctl.maths.wbqp.reach import reach_task
 from fallctl.model.spec import HANDS, LIMB_NAMES
 from fallctl.systems.servo import ServoCommand
 
@@ -287,12 +288,19 @@ class WholeBodyController(LeafSystem):
             floor = self.landing_floor(snap, surfaces)
             if floor is not None:
                 tasks = replace(tasks, servo_band_floor=floor)
+        points = self.contact_points(snap, context, surfaces)
+        if plan.reach:
+            on = {p.limb for p in points}
+            off = [c for c in LIMB_NAMES if c not in on]
+            reach = reach_task(snap, surfaces, off, self.config.wbqp)
+            if reach is not None:
+                tasks = replace(tasks, reach=reach)
         return self.qp.solve(
             snap.H,
             snap.c,
             q,
             v,
-            self.contact_points(snap, context, surfaces),
+            points,
             tasks,
             adaptive=plan.adaptive,
             q_gain_ref=q_impact,

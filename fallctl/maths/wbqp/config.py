@@ -90,6 +90,12 @@ class WbqpConfig:
     1.1x 38 against 20 (largest 1.19 against 2.43). 0.25 and 1.0 rad saved as many of the
     fixed reference's failed falls (8 and 7 of 28, on an earlier tree) as 0.5, with more
     torque above the limits on them (25 and 25 of 28 within, against 27 at 0.5).
+    ``w_reach`` [(m/s^2)^-2] (0: off, the default), ``reach_gap_m`` [m],
+    ``reach_speed_mps`` and ``reach_min_speed_mps`` [m/s], ``reach_kp`` and ``reach_kd``
+    [1/s]: the reach task of TRACK (fallctl's extension, ``fallctl.maths.wbqp.reach``,
+    where it is measured), on the patch corners of each limb off its surface within
+    reach_gap_m: they approach it along its normal at min(v_max, v_min + k_p d), k_d the
+    rate of the velocity tracking.
     ``solver``: "daqp" (default: a dense active-set method, exact, see
     `fallctl.maths.dense_qp`), "clarabel" (interior point through Drake, exact, 10-60x
     slower) or "osqp" (first-order, through Drake). ``eps_abs``, ``eps_rel``, ``max_iter``:
@@ -135,6 +141,12 @@ class WbqpConfig:
     qddot_max: float = 500.0
     force_max: float = 5000.0
     reference_offset_rad: float = 0.5
+    w_reach: float = 0.0
+    reach_gap_m: float = 0.3
+    reach_speed_mps: float = 0.5
+    reach_min_speed_mps: float = 0.1
+    reach_kp: float = 5.0
+    reach_kd: float = 20.0
     daqp_miss: str = "clarabel"
     daqp_iter_limit: int = 1000
     hessian_damping: float = 1e-10

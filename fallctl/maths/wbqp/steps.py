@@ -144,7 +144,8 @@ def acceleration_tasks(cfg, tasks: Tasks, nv, joint_v_index, q, qdot, points, co
     sdot [m/s], J_com, Jdot_v_com, and for the angular-momentum task L, A_L, Adot_L v)),
     a_t = sddot_ref + kp (s_ref - s) + kd (sdot_ref - sdot) - Jdot_v_com; the centroidal
     angular-momentum task when ``tasks.L_ref`` is set (:func:`angular_momentum_task`); the
-    posture task over the joints, a_t = kp (q_ref - q) - kd qdot; and one sticking task
+    posture task over the joints, a_t = kp (q_ref - q) - kd qdot; the reach task
+    (``tasks.reach``, weight ``cfg.w_reach``, :mod:`fallctl.maths.wbqp.reach`); one sticking task
     per contact point, a_p = -(Jdot_p v + k_v J_p v) (module docstring of ``qp``).
     Constants are dropped.
     """
@@ -172,6 +173,10 @@ def acceleration_tasks(cfg, tasks: Tasks, nv, joint_v_index, q, qdot, points, co
         kd = cfg.posture_kd if tasks.posture_kd is None else tasks.posture_kd
         W[joint_v_index, joint_v_index] += w
         r[joint_v_index] += w * (kp * (tasks.q_ref - q) - kd * qdot)
+    if tasks.reach is not None:
+        J_reach, a_reach = tasks.reach
+        W += cfg.w_reach * (J_reach.T @ J_reach)
+        r += cfg.w_reach * (J_reach.T @ a_reach)
     if points:
         # All points' sticking tasks in one product (stacked 3-row blocks).
         J_points = np.vstack([p.J for p in points])

@@ -35,7 +35,9 @@ class Tasks:
     posture gains [1/s^2], [1/s] override the config's; ``servo_velocity_jump`` [rad/s]
     overrides the band of the servo bound (the impact phase's larger one);
     ``servo_band_floor`` (n,) [rad/s] over the joints raises it joint by joint (a landing
-    limb's band, :mod:`fallctl.maths.wbqp.impact_band`), None for none.
+    limb's band, :mod:`fallctl.maths.wbqp.impact_band`), None for none; ``reach``:
+    (J (m, nv), a (m,) [m/s^2]) of the reach task on the patch corners of the limbs off
+    their surfaces (fallctl's extension, :mod:`fallctl.maths.wbqp.reach`), None for none.
     """
 
     com: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
@@ -49,6 +51,7 @@ class Tasks:
     L_ref: np.ndarray | None = None
     servo_velocity_jump: float | None = None
     servo_band_floor: np.ndarray | None = None
+    reach: tuple[np.ndarray, np.ndarray] | None = None
 
 
 @dataclass(frozen=True)
