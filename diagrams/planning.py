@@ -31,7 +31,14 @@ def AddPlanner(
     )
     fdqp = builder.AddNamedSystem("planner_fdqp", FdqpSystem(planner))
     lmpc = builder.AddNamedSystem(
-        "planner_lmpc", LmpcSystem(planner, scenario.mpc_period_s, config.v_stop)
+        "planner_lmpc",
+        LmpcSystem(
+            planner,
+            scenario.mpc_period_s,
+            config.v_stop,
+            v_creep=config.v_creep,
+            creep_time_s=config.creep_time_s,
+        ),
     )
     builder.Connect(snapshot_port, polytopes.GetInputPort("dynamics.snapshot"))
     builder.Connect(active_port, polytopes.GetInputPort("contacts.active"))

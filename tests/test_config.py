@@ -65,6 +65,9 @@ def test_periods_and_stop_speed_have_one_source():
     assert s.wbqp_config().control_dt == 0.004 == s.controller_config().wbqp.control_dt
     assert s.controller_config().wbqp.servo_dt == 0.0005
     assert s.planner_config().v_stop == 0.02 and s.controller_config().v_stop == 0.02
+    creep = load_scenario(text="creep_speed_mps: 0.08\ncreep_time_s: 0.5\n")
+    for config in (creep.planner_config(), creep.controller_config()):
+        assert config.v_creep == 0.08 and config.creep_time_s == 0.5
     # The stored copies are never read: they stay at their defaults.
     assert s.lmpc.T == LmpcConfig().T
 
@@ -215,6 +218,8 @@ def test_non_finite_walk_covers_nesting():
         ("controller: {compliant_limbs: [lf, lf]}", r"compliant_limbs = \['lf', 'lf'\] names"),
         ("wbqp: {reference_offset_rad: -0.1}", r"WbqpConfig.reference_offset_rad = -0.1 must"),
         ("wbqp: {daqp_miss: wait}", r"WbqpConfig.daqp_miss: unknown 'wait'"),
+        ("creep_speed_mps: 0.02", r"creep_speed_mps = 0.02 must be above stop_speed_mps"),
+        ("creep_speed_mps: 0.06\ncreep_time_s: 0", r"creep_time_s = 0.0 must be > 0"),
         (
             "planner: {fdqp_form: vertex}\nfdqp: {capacity: joint}",
             r"fdqp.capacity = 'joint' needs planner.fdqp_form: hrep",

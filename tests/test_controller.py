@@ -88,6 +88,21 @@ def test_phase_without_planner(phase, hand, speed, expected):
     assert phase_after(phase, hand=hand, speed=speed) == expected
 
 
+@pytest.mark.parametrize(("phase", "expected"), [(IMPACT, IMPACT), (TRACK, REST), (PRE, IMPACT)])
+def test_creep_rule_ends_track_only(phase, expected):
+    """The planner-free creep rule (``creeping``) ends TRACK, not the phases before it."""
+    got = next_phase(
+        phase,
+        launched=True,
+        hand_touch=False,
+        com_velocity=FAST,
+        planner=None,
+        v_stop=V_STOP,
+        creeping=True,
+    )
+    assert got == expected
+
+
 def test_rest_speed_is_the_norm_of_the_velocity():
     """Each component under v_stop, the norm above it: not at rest."""
     diagonal = np.full(3, 0.8 * V_STOP)

@@ -5,7 +5,13 @@ import pytest
 
 from fallctl.errors import ScenarioError
 from fallctl.maths.lmpc.preview import PreviewShapeError, get_preview_system
-from fallctl.maths.lmpc.recombine import com_stopped, recombine, recombine_positions
+from fallctl.maths.lmpc.recombine import (
+    com_stopped,
+    fall_stopped,
+    recombine,
+    recombine_positions,
+    slow_since,
+)
 from fallctl.model.world import GRAVITY_W as GRAVITY
 
 M, T, N = 39.0, 0.015, 15
@@ -101,6 +107,32 @@ def test_stop_criterion():
     assert com_stopped([0.005, 0.0, -0.008], v_stop=0.01)  # 9.4 mm/s
     assert not com_stopped([0.006, 0.0, -0.008], v_stop=0.01)  # 10 mm/s
     assert com_stopped([0.02, 0.0, 0.0], v_stop=0.03)
+
+
+def _first_stop(speeds, dt, v_stop, v_creep, creep_time):
+    """The first time both stopping rules fire along a speed profile (x only), or None."""
+    t_slow = None
+    for i, speed in enumerate(speeds):
+        t = i * dt
+        sdot = np.array([speed, 0.0, 0.0])
+        t_slow = slow_since(t_slow, t, sdot, v_creep)
+        if fall_stopped(sdot, v_stop, t, t_slow, creep_time):
+            return t
+    return None
+
+
+def test_creep_rule_fires_after_the_last_crossing_below_the_creep_speed():
+    """4 cm/s, a rise to 7 cm/s at 0.2 s, then 4 cm/s again from 0.25 s: the creep rule
+    (6 cm/s for 0.3 s) fires at 0.55 s, never without it, and the 3 cm/s stop first
+    when the speed drops below it."""
+    dt = 0.005
+    t = np.arange(0.0, 1.5, dt)
+    speeds = np.where((t >= 0.2) & (t < 0.25), 0.07, 0.04)
+    assert _first_stop(speeds, dt, 0.03, 0.06, 0.3) == pytest.approx(0.55)
+    assert _first_stop(speeds, dt, 0.03, None, 0.3) is None
+    dropping = np.where(t < 0.1, 0.04, 0.02)
+    assert _first_stop(dropping, dt, 0.03, 0.06, 0.3) == pytest.approx(0.1)
+    assert slow_since(None, 1.0, [0.06, 0.0, 0.0], 0.06) is None  # strictly below
 
 
 def test_bad_input_raises(plan):

@@ -22,9 +22,13 @@ DERIVED_KEYS = {
     "wbqp.servo_dt": "plant.time_step_s",
     "wbqp.control_dt": "control_period_s",
     "planner.v_stop": "stop_speed_mps",
+    "planner.v_creep": "creep_speed_mps",
+    "planner.creep_time_s": "creep_time_s",
     "planner.fdqp": "fdqp",
     "planner.lmpc": "lmpc",
     "controller.v_stop": "stop_speed_mps",
+    "controller.v_creep": "creep_speed_mps",
+    "controller.creep_time_s": "creep_time_s",
     "controller.wbqp": "wbqp",
     "controller.angular_momentum": "planner.angular_momentum",
 }
@@ -37,6 +41,7 @@ POSITIVE_KEYS = (
     "mpc_period_s",
     "rest_speed_mps",
     "stop_speed_mps",
+    "creep_time_s",
     "plant.time_step_s",
     "contact.mu",
     "contact.point_stiffness_N_per_m",
@@ -113,6 +118,17 @@ def check_signs(scenario) -> None:
         value = value_at(scenario, key)
         if value is not None and not value >= 0:
             _fail(scenario, f"{key} = {value} must be >= 0")
+
+
+def check_creep(scenario) -> None:
+    """``creep_speed_mps`` is None or above ``stop_speed_mps`` (below it the rule is idle)."""
+    v_creep = scenario.creep_speed_mps
+    if v_creep is not None and not v_creep > scenario.stop_speed_mps:
+        _fail(
+            scenario,
+            f"creep_speed_mps = {v_creep} must be above stop_speed_mps = "
+            f"{scenario.stop_speed_mps} [m/s] (or null: no creep rule)",
+        )
 
 
 def check_push_vectors(scenario) -> None:
@@ -208,6 +224,7 @@ RULES = (
     check_push_vectors,
     check_wall,
     check_periods,
+    check_creep,
     check_plant,
     check_friction_pyramid,
     check_derived_untouched,

@@ -13,7 +13,12 @@ from fallctl.config.rules import check_scenario
 from fallctl.maths.controller import ControllerConfig
 from fallctl.maths.fdqp.distribution import FdqpConfig
 from fallctl.maths.lmpc.config import LmpcConfig
-from fallctl.maths.lmpc.recombine import PAPER_REST_SPEED_MPS, STOP_SPEED_MPS
+from fallctl.maths.lmpc.recombine import (
+    CREEP_SPEED_MPS,
+    CREEP_TIME_S,
+    PAPER_REST_SPEED_MPS,
+    STOP_SPEED_MPS,
+)
 from fallctl.maths.planner import PlannerConfig
 from fallctl.maths.polytope.friction import pyramid_mu
 from fallctl.maths.wbqp.qp import WbqpConfig
@@ -150,6 +155,13 @@ class Scenario:
         (``stop_speed_mps: 0.01`` is the paper's): after the momentum is absorbed the
         compliant robot can sag at 1-5 cm/s and never reach 1 cm/s
         (:data:`~fallctl.maths.lmpc.recombine.STOP_SPEED_MPS`).
+    creep_speed_mps : float or None
+    creep_time_s : float
+        fallctl's second stopping rule (None: off): the adaptive phase also ends once the
+        CoM speed has stayed below ``creep_speed_mps`` [m/s] for ``creep_time_s`` [s], a
+        creep rather than a fall (the one source of the planner's and the controller's
+        ``v_creep`` and ``creep_time_s``;
+        :data:`~fallctl.maths.lmpc.recombine.CREEP_SPEED_MPS`).
     push, wall, contact, plant, pd
         The push, the wall, the contact parameters, the MultibodyPlant (its
         ``time_step_s`` [s] is also the servo period, the source of
@@ -170,6 +182,8 @@ class Scenario:
     mpc_period_s: float = 0.015
     rest_speed_mps: float = PAPER_REST_SPEED_MPS
     stop_speed_mps: float = STOP_SPEED_MPS
+    creep_speed_mps: float | None = CREEP_SPEED_MPS
+    creep_time_s: float = CREEP_TIME_S
     push: PushConfig = field(default_factory=PushConfig)
     wall: WallConfig = field(default_factory=WallConfig)
     contact: ContactConfig = field(default_factory=ContactConfig)
@@ -194,7 +208,12 @@ class Scenario:
     def planner_config(self) -> PlannerConfig:
         """The planning chain's settings, holding this scenario's FDQP and LMPC settings."""
         return dataclasses.replace(
-            self.planner, fdqp=self.fdqp, lmpc=self.lmpc_config(), v_stop=self.stop_speed_mps
+            self.planner,
+            fdqp=self.fdqp,
+            lmpc=self.lmpc_config(),
+            v_stop=self.stop_speed_mps,
+            v_creep=self.creep_speed_mps,
+            creep_time_s=self.creep_time_s,
         )
 
     def controller_config(self) -> ControllerConfig:
@@ -206,6 +225,8 @@ class Scenario:
             self.controller,
             wbqp=self.wbqp_config(),
             v_stop=self.stop_speed_mps,
+            v_creep=self.creep_speed_mps,
+            creep_time_s=self.creep_time_s,
             angular_momentum=self.planner.angular_momentum,
         )
 

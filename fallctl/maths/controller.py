@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from fallctl.maths.lmpc.recombine import STOP_SPEED_MPS, com_stopped
+from fallctl.maths.lmpc.recombine import CREEP_SPEED_MPS, CREEP_TIME_S, STOP_SPEED_MPS, com_stopped
 from fallctl.maths.wbqp.qp import Tasks, WbqpConfig, WbqpResult
 from fallctl.maths.wbqp.servo_bound import fixed_gain_scale
 from fallctl.model.spec import LIMB_NAMES
@@ -73,10 +73,11 @@ class ControllerConfig:
     ``fallback_stiffness_s`` [1/rad] and ``fallback_damping_s`` [s/rad]: the compliant
     gains K = tau_max * fallback_stiffness_s, B = tau_max * fallback_damping_s used when a
     QP fails with no earlier adaptive command to hold; ``v_stop`` [m/s]: the stop speed
-    of the planner-free variant (``Scenario.stop_speed_mps``). ``angular_momentum``: the
-    centroidal angular-momentum task (damp L about the CoM, L_ref = 0; gain and weight in
-    `WbqpConfig`) in the phases that have the CoM task (TRACK, REST); derived from
-    ``planner.angular_momentum``.
+    of the planner-free variant (``Scenario.stop_speed_mps``), ``v_creep`` [m/s] or None
+    and ``creep_time_s`` [s] its creep rule (``Scenario.creep_speed_mps``).
+    ``angular_momentum``: the centroidal angular-momentum task (damp L about the CoM,
+    L_ref = 0; gain and weight in `WbqpConfig`) in the phases that have the CoM task
+    (TRACK, REST); derived from ``planner.angular_momentum``.
     ``compliant_limbs``: the limbs whose joints follow eq. 1's PD law with K and B as
     variables in the adaptive phases (the set S); every other joint, the trunk's always,
     is torque controlled there (the QP's torque, held for the control period). The paper
@@ -122,6 +123,8 @@ class ControllerConfig:
     fallback_stiffness_s: float = 1.0
     fallback_damping_s: float = 0.2
     v_stop: float = STOP_SPEED_MPS
+    v_creep: float | None = CREEP_SPEED_MPS
+    creep_time_s: float = CREEP_TIME_S
     wbqp: WbqpConfig = field(default_factory=WbqpConfig)
     angular_momentum: bool = False
     compliant_limbs: tuple[str, ...] = LIMB_NAMES
@@ -144,6 +147,7 @@ def next_phase(
     com_velocity,
     planner: PlannerStatus | None,
     v_stop: float,
+    creeping: bool = False,
 ) -> int:
     """The phase of this tick from the previous one (section VI, module docstring).
 
@@ -162,6 +166,9 @@ def next_phase(
         The planner's status, None for the planner-free controller (adaptive-qp).
     v_stop : float
         Rest speed [m/s] of the planner-free controller (paper: 1 cm/s).
+    creeping : bool
+        The planner-free controller's creep rule fired (the CoM below ``v_creep`` for
+        ``creep_time_s``, :func:`fallctl.maths.lmpc.recombine.slow_since`): REST too.
 
     Returns
     -------
@@ -169,7 +176,8 @@ def next_phase(
         PRE before the launch. With a planner: REST once its stop fired, TRACK once a plan
         exists *and* a hand has touched (a plan arriving before the first hand contact
         keeps IMPACT), IMPACT otherwise. Without: REST, latched, once |sdot| < v_stop in
-        TRACK; TRACK from the first hand contact; IMPACT before.
+        TRACK (or once ``creeping`` there); TRACK from the first hand contact; IMPACT
+        before.
     """
     if not launched:
         return PRE
@@ -178,7 +186,7 @@ def next_phase(
         if planner.stopped:
             return REST
         return TRACK if (planner.has_plan and had_hand_contact) else IMPACT
-    if phase == REST or (phase == TRACK and com_stopped(com_velocity, v_stop)):
+    if phase == REST or (phase == TRACK and (creeping or com_stopped(com_velocity, v_stop))):
         return REST
     return TRACK if had_hand_contact else IMPACT
 

@@ -28,7 +28,13 @@ from fallctl.maths.contact_point import (
 from fallctl.maths.fdqp.distribution import FdqpConfig, ForceDistribution, ForceDistributionQP
 from fallctl.maths.lmpc.limb import LimbProblem, LimbResult, LmpcConfig
 from fallctl.maths.lmpc.multi import LimbMpcSet
-from fallctl.maths.lmpc.recombine import STOP_SPEED_MPS, CoMTrajectory, recombine
+from fallctl.maths.lmpc.recombine import (
+    CREEP_SPEED_MPS,
+    CREEP_TIME_S,
+    STOP_SPEED_MPS,
+    CoMTrajectory,
+    recombine,
+)
 from fallctl.maths.polytope.batch import limb_force_maps
 from fallctl.maths.polytope.force_map import DEFAULT_MAX_CONDITION, LimbForceMap, limb_force_map
 from fallctl.maths.polytope.limb import LimbPolytope, limb_polytope
@@ -59,7 +65,8 @@ class PlannerConfig:
     "hrep"); with OSQP's inexact whole-body QP the tie-break had moved the paper's time to
     rest from 0.857 to 0.969 s, hence the earlier "vertex" default.
     ``lmpc_mode``: "sequential", "threads" or "stacked"; ``v_stop`` [m/s]: the stopping
-    criterion (paper: 1 cm/s; fallctl: 3 cm/s, ``Scenario.stop_speed_mps``).
+    criterion (paper: 1 cm/s; fallctl: 3 cm/s, ``Scenario.stop_speed_mps``); ``v_creep``
+    [m/s] or None and ``creep_time_s`` [s]: the creep rule (``Scenario.creep_speed_mps``).
     ``angular_momentum`` (default false, the paper's method): fallctl's extension beyond
     the paper (which ignores Euler's equation, sec. V), one switch for the whole chain:
     the FDQP's shares get zero net moment about the CoM (gravity) and brake the measured L
@@ -95,6 +102,8 @@ class PlannerConfig:
     lmpc: LmpcConfig = field(default_factory=LmpcConfig)
     lmpc_mode: str = "sequential"
     v_stop: float = STOP_SPEED_MPS
+    v_creep: float | None = CREEP_SPEED_MPS
+    creep_time_s: float = CREEP_TIME_S
     angular_momentum: bool = False
     contact_point: str = "nominal"
     contact_band_m: float = DEFAULT_CONTACT_BAND_M

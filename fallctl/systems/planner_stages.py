@@ -17,7 +17,7 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem
 
-from fallctl.maths.lmpc.recombine import CoMTrajectory
+from fallctl.maths.lmpc.recombine import CREEP_TIME_S, CoMTrajectory, fall_stopped, slow_since
 from fallctl.maths.planner import (
     ReducedModelPlanner,
     braking_distance,
@@ -118,6 +118,7 @@ class PlannerState:
     n_overrun_holds: int = 0
     # (k [1/s], CoM velocity sdot0 [m/s], the wall's normal or None) of the first plan
     first_plan: tuple | None = None
+    t_slow: float | None = None  # since when the CoM is below v_creep (recombine.slow_since)
 
     def __deepcopy__(self, memo):
         # Drake clones an abstract state with copy.deepcopy before every update (405
@@ -133,7 +134,8 @@ class LmpcSystem(LeafSystem):
     From launch on, every period it reads the distribution (which pulls the polytopes and
     the FDQP at the current state), solves the LMPCs and stores the recombined CoM plan.
     A failed step keeps the last good plan and is counted and logged. Once the measured
-    CoM speed falls below ``v_stop`` [m/s] it stops and holds a set-point at the CoM
+    CoM speed falls below ``v_stop`` [m/s], or has stayed below ``v_creep`` [m/s] (None:
+    no such rule) for ``creep_time_s`` [s], it stops and holds a set-point at the CoM
     position of that instant.
 
     Deadline accounting: every step times itself (wall time of the update, which pulls the
@@ -159,9 +161,12 @@ class LmpcSystem(LeafSystem):
         v_stop: float,
         hold_on_overrun: bool = False,
         deadline_s: float | None = None,
+        v_creep: float | None = None,
+        creep_time_s: float = CREEP_TIME_S,
     ):
         super().__init__()
         self._planner, self._v_stop = planner, v_stop
+        self._v_creep, self._creep_time = v_creep, creep_time_s
         self._period = period if deadline_s is None else deadline_s
         self._hold_on_overrun = hold_on_overrun
         self._dist = self.DeclareAbstractInputPort("planner.distribution", AbstractValue.Make(None))
@@ -227,7 +232,11 @@ class LmpcSystem(LeafSystem):
         new = copy.copy(old)
         snap = self._snap.Eval(context)
         t = context.get_time()
-        if old.t_first_plan is not None and np.linalg.norm(snap.com_velocity) < self._v_stop:
+        if old.t_first_plan is not None:
+            new.t_slow = slow_since(old.t_slow, t, snap.com_velocity, self._v_creep)
+        if old.t_first_plan is not None and fall_stopped(
+            snap.com_velocity, self._v_stop, t, new.t_slow, self._creep_time
+        ):
             new.stopped, new.t_stop, new.s_stop = True, t, snap.com.copy()
             state.get_mutable_abstract_state(0).set_value(new)
             return

@@ -26,6 +26,7 @@ from fallctl.maths.controller import (
     HELD,
     PHASES,
     PRE,
+    TRACK,
     ControllerConfig,
     PlannerStatus,
     RestAnchor,
@@ -34,6 +35,7 @@ from fallctl.maths.controller import (
     rest_anchor,
     servo_choice,
 )
+from fallctl.maths.lmpc.recombine import slow_since
 from fallctl.maths.planner import nearest_surfaces
 from fallctl.maths.wbqp.impact_band import landing_floor
 from fallctl.maths.wbqp.qp import ContactPoint, WholeBodyQP
@@ -59,6 +61,7 @@ class ControllerState:
     rest: RestAnchor | None = None
     failures: list = field(default_factory=list)
     v: np.ndarray | None = None  # the joint velocities of the last tick [rad/s]
+    t_slow: float | None = None  # since when the CoM is below v_creep (no planner)
 
     def __deepcopy__(self, memo):
         # Drake clones an abstract state with copy.deepcopy twice per update (1200 clones
@@ -215,6 +218,9 @@ class WholeBodyController(LeafSystem):
         q, v = robot.joint_positions(snap.q), robot.joint_velocities(snap.v)
         touch = self._touch.Eval(context)
         planner, com_ref = self._planner_inputs(context)
+        t_slow = None
+        if planner is None and old.phase == TRACK:
+            t_slow = slow_since(old.t_slow, t, snap.com_velocity, cfg.v_creep)
         phase = next_phase(
             old.phase,
             launched=self._launched.Eval(context)[0] > 0.5,
@@ -222,6 +228,7 @@ class WholeBodyController(LeafSystem):
             com_velocity=snap.com_velocity,
             planner=planner,
             v_stop=cfg.v_stop,
+            creeping=t_slow is not None and t - t_slow >= cfg.creep_time_s,
         )
         rest = rest_anchor(phase, old.rest, t, snap.com, q)
         q_impact = self._q_ref.Eval(context)
@@ -252,6 +259,7 @@ class WholeBodyController(LeafSystem):
         new = replace(
             old,
             v=v,
+            t_slow=t_slow,
             phase=phase,
             n_solves=old.n_solves + 1,
             rest=rest,

@@ -18,12 +18,16 @@ from fallctl.model.world import GRAVITY_W
 
 __all__ = [
     "PAPER_REST_SPEED_MPS",
+    "CREEP_SPEED_MPS",
+    "CREEP_TIME_S",
     "STOP_SPEED_MPS",
     "CoMTrajectory",
     "com_stopped",
+    "fall_stopped",
     "predicted_angular_momentum",
     "recombine",
     "recombine_positions",
+    "slow_since",
 ]
 
 # The paper's rest (section VI): the robot is at rest below 1 cm/s of CoM speed, and its
@@ -42,6 +46,13 @@ PAPER_REST_SPEED_MPS = 0.01
 # Over the 200 falls: 10 rests gained, 1 lost, success 80 -> 85 %; the paper's fall rests
 # 0.281 s after impact instead of 0.955 s (the momentum gone in the same 0.28 s).
 STOP_SPEED_MPS = 0.03
+# fallctl's second stopping rule (Scenario.creep_speed_mps, creep_time_s): the CoM held
+# below CREEP_SPEED_MPS for CREEP_TIME_S is a creep, not a fall whose momentum is still
+# being absorbed (at 6 cm/s 39 kg carry 2.3 N s, of the 40-90 N s a fall brings to the
+# wall; in 0.3 s the CoM moves at most 18 mm), and the stiff REST posture holds it.
+# Measured in fallctl.config.scenario (Scenario.creep_speed_mps).
+CREEP_SPEED_MPS = None
+CREEP_TIME_S = 0.3
 
 
 @dataclass(frozen=True)
@@ -254,3 +265,22 @@ def com_stopped(sdot, v_stop: float) -> bool:
         that every caller passes the scenario's ``rest_speed_mps``.
     """
     return bool(np.linalg.norm(np.asarray(sdot, dtype=float)) < v_stop)
+
+
+def slow_since(t_slow: float | None, t: float, sdot, v_creep: float | None) -> float | None:
+    """The time [s] since which the CoM speed has stayed below ``v_creep``, or None.
+
+    ``t_slow``: the last tick's answer; ``t`` [s] this tick's time; ``sdot`` (3,) [m/s];
+    ``v_creep`` [m/s] or None (no creep rule). None whenever |sdot| >= v_creep.
+    """
+    if v_creep is None or np.linalg.norm(np.asarray(sdot, dtype=float)) >= v_creep:
+        return None
+    return t if t_slow is None else t_slow
+
+
+def fall_stopped(sdot, v_stop: float, t: float, t_slow: float | None, creep_time_s: float) -> bool:
+    """Both stopping rules: |sdot| < v_stop (sec. VI), or a creep for ``creep_time_s``.
+
+    ``t_slow`` is :func:`slow_since`'s at time ``t`` [s] (None: not creeping).
+    """
+    return com_stopped(sdot, v_stop) or (t_slow is not None and t - t_slow >= creep_time_s)
