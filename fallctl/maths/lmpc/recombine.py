@@ -46,12 +46,21 @@ PAPER_REST_SPEED_MPS = 0.01
 # Over the 200 falls: 10 rests gained, 1 lost, success 80 -> 85 %; the paper's fall rests
 # 0.281 s after impact instead of 0.955 s (the momentum gone in the same 0.28 s).
 STOP_SPEED_MPS = 0.03
-# fallctl's second stopping rule (Scenario.creep_speed_mps, creep_time_s): the CoM held
-# below CREEP_SPEED_MPS for CREEP_TIME_S is a creep, not a fall whose momentum is still
-# being absorbed (at 6 cm/s 39 kg carry 2.3 N s, of the 40-90 N s a fall brings to the
-# wall; in 0.3 s the CoM moves at most 18 mm), and the stiff REST posture holds it.
-# Measured in fallctl.config.scenario (Scenario.creep_speed_mps).
-CREEP_SPEED_MPS = None
+# fallctl's second stopping rule (Scenario.creep_speed_mps, creep_time_s; None turns it
+# off): the CoM held below CREEP_SPEED_MPS for CREEP_TIME_S is a creep, not a fall whose
+# momentum is still being absorbed (at 6 cm/s 39 kg carry 2.3 N s, of the 40-90 N s a
+# fall brings to the wall, and in 0.3 s the CoM moves at most 18 mm), and the stiff REST
+# posture holds it. In TRACK the QP can leave the robot creeping at 4-20 cm/s for
+# seconds, above the 3 cm/s stop, where its polytopes leave no braking capacity (the
+# FDQP's k = 0: holding the weight takes the torque) or hands chatter on and off the
+# wall. Adaptive-mpc, against the rule off, same falls: campaigns/wall_mc.yaml 180 rests
+# without a trunk or head strike against 179 (one gained, none lost), every other figure
+# the same; campaigns/wall_wide.yaml 83 against 82 (one gained, none lost); the G1's
+# first 40 of campaigns/g1_wall_mc.yaml 13 against 14 (one lost: a wrist at 1.0125 tau_max
+# entering REST), 7 of the 40 at rest up to 0.62 s sooner. With the reach task
+# (wbqp.w_reach 3) it takes back most falls the task left creeping: on wall_mc the task
+# and the rule 184 against the rule's 180 (5 gained, 1 lost), on wall_wide 81 against 83.
+CREEP_SPEED_MPS = 0.06
 CREEP_TIME_S = 0.3
 
 

@@ -36,7 +36,10 @@ against 82 (3 gained, 9 lost), within the limits 98 against 100 (largest 1.27 ag
 lost), within 1.1x 36 against 39. The falls it loses mostly never come to rest: with
 more limbs on the surfaces the CoM keeps creeping at 4-20 cm/s in TRACK, above the 3 cm/s
 stop, and the robot never reaches REST. ``w_reach`` 10 on wall_mc's falls: 180 (5
-gained, 4 lost).
+gained, 4 lost). With the creep rule (``Scenario.creep_speed_mps``, which ends TRACK on
+such a creep) against the rule alone: wall_mc 184 against 180 (5 gained, 1 lost),
+strikes 16 against 19, all 200 within the limits; wall_wide 81 against 83 (2 gained, 4
+lost), 97 within the limits against 100 (largest 1.27).
 """
 
 from __future__ import annotations
