@@ -219,6 +219,9 @@ def test_non_finite_walk_covers_nesting():
         ("wbqp: {reference_offset_rad: -0.1}", r"WbqpConfig.reference_offset_rad = -0.1 must"),
         ("wbqp: {daqp_miss: wait}", r"WbqpConfig.daqp_miss: unknown 'wait'"),
         ("creep_speed_mps: 0.02", r"creep_speed_mps = 0.02 must be above stop_speed_mps"),
+        ("wbqp: {w_reach: -1}", r"WbqpConfig.w_reach = -1.0 must be >= 0"),
+        ("wbqp: {reach_kd: 0}", r"WbqpConfig.reach_kd = 0.0 must be > 0"),
+        ("wbqp: {reach_min_speed_mps: 0.9}", r"reach_min_speed_mps = 0.9 must be <= reach_speed"),
         ("creep_speed_mps: 0.06\ncreep_time_s: 0", r"creep_time_s = 0.0 must be > 0"),
         (
             "planner: {fdqp_form: vertex}\nfdqp: {capacity: joint}",

@@ -160,6 +160,22 @@ class WbqpConfig:
             raise ScenarioError(
                 f"WbqpConfig.reference_offset_rad = {self.reference_offset_rad} must be >= 0 [rad]"
             )
+        if not self.w_reach >= 0.0:
+            raise ScenarioError(f"WbqpConfig.w_reach = {self.w_reach} must be >= 0")
+        for name in (
+            "reach_gap_m",
+            "reach_speed_mps",
+            "reach_min_speed_mps",
+            "reach_kp",
+            "reach_kd",
+        ):
+            if not getattr(self, name) > 0.0:
+                raise ScenarioError(f"WbqpConfig.{name} = {getattr(self, name)} must be > 0")
+        if not self.reach_min_speed_mps <= self.reach_speed_mps:
+            raise ScenarioError(
+                f"WbqpConfig.reach_min_speed_mps = {self.reach_min_speed_mps} must be <= "
+                f"reach_speed_mps = {self.reach_speed_mps} [m/s]"
+            )
         if not 0.0 <= self.hessian_damping < 1.0:
             raise ScenarioError(
                 f"WbqpConfig.hessian_damping = {self.hessian_damping} must be in [0, 1)"
