@@ -236,6 +236,28 @@ def test_lmpc_stops_under_the_rest_speed(wall_impact, distribution_step):
     assert out(lmpc, context, "planner.status")[1] == 1.0
 
 
+def test_lmpc_stops_on_a_creep(wall_impact, distribution_step):
+    """At 4 cm/s, above the 3 cm/s stop and below the 6 cm/s creep speed: the planner
+    plans, then stops once the CoM has been that slow for creep_time_s (0.3 s: the
+    first slow tick after the first plan at 15 ms, the stop 20 ticks later), and never
+    stops with the rule off."""
+    robot, snap, _ = wall_impact
+    creeping = dataclasses.replace(snap, com_velocity=np.array([0.04, 0.0, 0.0]))
+    for v_creep, stop in ((0.06, 21 * MPC_PERIOD_S), (None, None)):
+        lmpc = LmpcSystem(
+            ReducedModelPlanner(robot), MPC_PERIOD_S, 0.03, v_creep=v_creep, creep_time_s=0.3
+        )
+        context = lmpc.CreateDefaultContext()
+        fix_lmpc_inputs(lmpc, context, distribution_step, creeping)
+        run_ticks(lmpc, context, 25, MPC_PERIOD_S)
+        state = LmpcSystem.planner_state(context)
+        if stop is None:
+            assert not state.stopped and state.n_plans == 25
+        else:
+            assert state.stopped and state.t_stop == pytest.approx(stop)
+            assert state.n_plans == 21
+
+
 @pytest.mark.parametrize("hold", [False, True])
 def test_lmpc_times_every_step_and_holds_on_overrun(wall_impact, distribution_step, hold):
     """Four planning steps, each timed; with a deadline no step can meet (1 ns) and
