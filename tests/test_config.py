@@ -216,6 +216,7 @@ def test_non_finite_walk_covers_nesting():
         ("contact: {friction_pyramid: round}", r"contact.friction_pyramid 'round' is not one"),
         ("controller: {compliant_limbs: [lf, xf]}", r"compliant_limbs: unknown limb 'xf'"),
         ("controller: {compliant_limbs: [lf, lf]}", r"compliant_limbs = \['lf', 'lf'\] names"),
+        ("controller: {reach_limbs: [lf, xf]}", r"reach_limbs: unknown limb 'xf'"),
         ("wbqp: {reference_offset_rad: -0.1}", r"WbqpConfig.reference_offset_rad = -0.1 must"),
         ("wbqp: {daqp_miss: wait}", r"WbqpConfig.daqp_miss: unknown 'wait'"),
         ("creep_speed_mps: 0.02", r"creep_speed_mps = 0.02 must be above stop_speed_mps"),

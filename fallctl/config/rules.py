@@ -194,18 +194,19 @@ def check_derived_untouched(scenario) -> None:
 
 
 def check_compliant_limbs(scenario) -> None:
-    """``controller.compliant_limbs`` names limbs, each once."""
-    limbs = scenario.controller.compliant_limbs
-    for limb in limbs:
-        if limb not in LIMB_NAMES:
-            _fail(
-                scenario,
-                f"controller.compliant_limbs: unknown limb {limb!r} (one of "
-                + ", ".join(LIMB_NAMES)
-                + ")",
-            )
-    if len(set(limbs)) != len(limbs):
-        _fail(scenario, f"controller.compliant_limbs = {list(limbs)} names a limb twice")
+    """``controller.compliant_limbs`` and ``controller.reach_limbs`` name limbs, each once."""
+    for key in ("compliant_limbs", "reach_limbs"):
+        limbs = getattr(scenario.controller, key)
+        for limb in limbs:
+            if limb not in LIMB_NAMES:
+                _fail(
+                    scenario,
+                    f"controller.{key}: unknown limb {limb!r} (one of "
+                    + ", ".join(LIMB_NAMES)
+                    + ")",
+                )
+        if len(set(limbs)) != len(limbs):
+            _fail(scenario, f"controller.{key} = {list(limbs)} names a limb twice")
 
 
 def check_fdqp_capacity(scenario) -> None:

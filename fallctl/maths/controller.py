@@ -89,6 +89,8 @@ class ControllerConfig:
     lost) and the strikes from 27 to 16, mostly falls going sideways along the wall (at
     0.3 m/s and more, 15 of 24 against 5), with 195 against 197 falls within the torque
     limits (largest 1.11, a wrist as REST starts).
+    ``reach_limbs``: the limbs the reach task (``wbqp.w_reach`` > 0,
+    `fallctl.maths.wbqp.reach`) may bring back onto their surfaces (default all four).
     ``rest_band_s`` [s] or None: for this long after REST starts (its first tick always;
     None: all of REST) the stiff gains are scaled for any joint velocity within
     ``wbqp.servo_velocity_jump`` of the tick's over the coming interval, not only for the
@@ -128,6 +130,7 @@ class ControllerConfig:
     wbqp: WbqpConfig = field(default_factory=WbqpConfig)
     angular_momentum: bool = False
     compliant_limbs: tuple[str, ...] = LIMB_NAMES
+    reach_limbs: tuple[str, ...] = LIMB_NAMES
     rest_band_s: float | None = 0.02
 
 

@@ -299,7 +299,7 @@ class WholeBodyController(LeafSystem):
         points = self.contact_points(snap, context, surfaces)
         if plan.reach:
             on = {p.limb for p in points}
-            off = [c for c in LIMB_NAMES if c not in on]
+            off = [c for c in self.config.reach_limbs if c not in on]
             reach = reach_task(snap, surfaces, off, self.config.wbqp)
             if reach is not None:
                 tasks = replace(tasks, reach=reach)
