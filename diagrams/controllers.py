@@ -225,6 +225,7 @@ def _adaptive_summary(extras, context, logs, robot) -> dict:
                 "planner_fallback_events": [[t, r] for t, r in p.events],
                 "first_plan_time_s": p.t_first_plan,
                 "stop_time_s": p.t_stop,
+                "stop_rule": p.stop_rule,
             }
         )
         lmpc = extras["lmpc"]
@@ -232,6 +233,7 @@ def _adaptive_summary(extras, context, logs, robot) -> dict:
         out.update(lmpc.first_plan_summary(lmpc.GetMyContextFromRoot(context)))
     else:
         out["stop_time_s"] = s.t_rest
+        out["stop_rule"] = s.stop_rule
     return out
 
 

@@ -34,6 +34,7 @@ def test_comes_to_rest_on_the_wall(mpc_fall):
     assert s["impact_time_s"] is not None and s["launch_time_s"] <= s["impact_time_s"]
     assert s["launch_time_s"] > s["impact_time_s"] - 0.03  # predicted at most 15 ms + a tick
     assert s["stop_time_s"] is not None and s["stop_time_s"] > s["impact_time_s"]
+    assert s["stop_rule"] == "stop speed"  # the momentum absorbed, not a creep
     assert s["time_to_rest_s"] is not None and s["final_com_speed_mps"] < 0.01
     print(f"\nat rest {s['time_to_rest_s']:.3f} s after impact (paper: about 1.5 s)")
     assert s["both_hands_touched_wall"] and s["feet_on_ground_throughout"]

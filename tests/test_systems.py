@@ -226,6 +226,7 @@ def test_lmpc_stops_under_the_rest_speed(wall_impact, distribution_step):
     run_ticks(lmpc, context, 1, MPC_PERIOD_S)
     state = LmpcSystem.planner_state(context)
     assert state.stopped and state.t_stop == pytest.approx(MPC_PERIOD_S) and state.n_plans == 1
+    assert state.stop_rule == "stop speed"
     np.testing.assert_array_equal(
         out(lmpc, context, "planner.com_ref"), np.concatenate([snap.com, np.zeros(6)])
     )
@@ -255,7 +256,7 @@ def test_lmpc_stops_on_a_creep(wall_impact, distribution_step):
             assert not state.stopped and state.n_plans == 25
         else:
             assert state.stopped and state.t_stop == pytest.approx(stop)
-            assert state.n_plans == 21
+            assert state.n_plans == 21 and state.stop_rule == "creep"
 
 
 @pytest.mark.parametrize("hold", [False, True])

@@ -17,7 +17,13 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem
 
-from fallctl.maths.lmpc.recombine import CREEP_TIME_S, CoMTrajectory, fall_stopped, slow_since
+from fallctl.maths.lmpc.recombine import (
+    CREEP_TIME_S,
+    CoMTrajectory,
+    com_stopped,
+    fall_stopped,
+    slow_since,
+)
 from fallctl.maths.planner import (
     ReducedModelPlanner,
     braking_distance,
@@ -119,6 +125,7 @@ class PlannerState:
     # (k [1/s], CoM velocity sdot0 [m/s], the wall's normal or None) of the first plan
     first_plan: tuple | None = None
     t_slow: float | None = None  # since when the CoM is below v_creep (recombine.slow_since)
+    stop_rule: str | None = None  # which rule stopped the planner: "stop speed" or "creep"
 
     def __deepcopy__(self, memo):
         # Drake clones an abstract state with copy.deepcopy before every update (405
@@ -238,6 +245,8 @@ class LmpcSystem(LeafSystem):
             snap.com_velocity, self._v_stop, t, new.t_slow, self._creep_time
         ):
             new.stopped, new.t_stop, new.s_stop = True, t, snap.com.copy()
+            slow = com_stopped(snap.com_velocity, self._v_stop)
+            new.stop_rule = "stop speed" if slow else "creep"
             state.get_mutable_abstract_state(0).set_value(new)
             return
         step = copy.copy(self._dist.Eval(context))

@@ -26,6 +26,7 @@ from fallctl.maths.controller import (
     HELD,
     PHASES,
     PRE,
+    REST,
     TRACK,
     ControllerConfig,
     PlannerStatus,
@@ -35,7 +36,7 @@ from fallctl.maths.controller import (
     rest_anchor,
     servo_choice,
 )
-from fallctl.maths.lmpc.recombine import slow_since
+from fallctl.maths.lmpc.recombine import com_stopped, slow_since
 from fallctl.maths.planner import nearest_surfaces
 from fallctl.maths.wbqp.impact_band import landing_floor
 from fallctl.maths.wbqp.qp import ContactPoint, WholeBodyQP
@@ -62,6 +63,7 @@ class ControllerState:
     failures: list = field(default_factory=list)
     v: np.ndarray | None = None  # the joint velocities of the last tick [rad/s]
     t_slow: float | None = None  # since when the CoM is below v_creep (no planner)
+    stop_rule: str | None = None  # what started REST without a planner: "stop speed", "creep"
 
     def __deepcopy__(self, memo):
         # Drake clones an abstract state with copy.deepcopy twice per update (1200 clones
@@ -231,6 +233,9 @@ class WholeBodyController(LeafSystem):
             creeping=t_slow is not None and t - t_slow >= cfg.creep_time_s,
         )
         rest = rest_anchor(phase, old.rest, t, snap.com, q)
+        stop_rule = old.stop_rule
+        if planner is None and phase == REST and old.phase != REST:
+            stop_rule = "stop speed" if com_stopped(snap.com_velocity, cfg.v_stop) else "creep"
         q_impact = self._q_ref.Eval(context)
         plan = phase_tasks(
             phase,
@@ -260,6 +265,7 @@ class WholeBodyController(LeafSystem):
             old,
             v=v,
             t_slow=t_slow,
+            stop_rule=stop_rule,
             phase=phase,
             n_solves=old.n_solves + 1,
             rest=rest,

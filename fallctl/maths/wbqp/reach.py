@@ -39,7 +39,8 @@ stop, and the robot never reaches REST. ``w_reach`` 10 on wall_mc's falls: 180 (
 gained, 4 lost). With the creep rule (``Scenario.creep_speed_mps``, which ends TRACK on
 such a creep) against the rule alone: wall_mc 184 against 180 (5 gained, 1 lost),
 strikes 16 against 19, all 200 within the limits; wall_wide 81 against 83 (2 gained, 4
-lost), 97 within the limits against 100 (largest 1.27).
+lost), 97 within the limits against 100 (largest 1.27). Limited to the feet
+(``controller.reach_limbs: [lf, rf]``): 176 and 82; to the hands: 181 and 81.
 """
 
 from __future__ import annotations
