@@ -78,7 +78,7 @@ def fall_row(
         "wall_time_s": s["wall_time_s"],
     }
     row.update(metrics.as_row())
-    row.update({k: s[k] for k in DEADLINE_COLUMNS + FIRST_PLAN_COLUMNS if k in s})
+    row.update({k: s[k] for k in DEADLINE_COLUMNS + FIRST_PLAN_COLUMNS + STOP_COLUMNS if k in s})
     return row
 
 
@@ -130,3 +130,8 @@ def exception_message(exc: BaseException) -> str:
 
 
 __all__ = ["DEADLINE_COLUMNS", "FIRST_PLAN_COLUMNS", "exception_message", "fall_row"]
+
+# When the adaptive controllers left their compliant phase and by which rule ("stop
+# speed", or "creep": fallctl.maths.lmpc.recombine), so a campaign tells the falls that
+# stopped by creeping (pd and low-pd have no such phase: empty cells).
+STOP_COLUMNS = ("stop_time_s", "stop_rule")
