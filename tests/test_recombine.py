@@ -7,10 +7,10 @@ from fallctl.errors import ScenarioError
 from fallctl.maths.lmpc.preview import PreviewShapeError, get_preview_system
 from fallctl.maths.lmpc.recombine import (
     com_stopped,
-    fall_stopped,
     recombine,
     recombine_positions,
     slow_since,
+    stopping_rule,
 )
 from fallctl.model.world import GRAVITY_W as GRAVITY
 
@@ -116,7 +116,7 @@ def _first_stop(speeds, dt, v_stop, v_creep, creep_time):
         t = i * dt
         sdot = np.array([speed, 0.0, 0.0])
         t_slow = slow_since(t_slow, t, sdot, v_creep)
-        if fall_stopped(sdot, v_stop, t, t_slow, creep_time):
+        if stopping_rule(sdot, v_stop, t, t_slow, creep_time):
             return t
     return None
 

@@ -122,6 +122,11 @@ FIRST_PLAN_COLUMNS = (
     "first_plan_sideways_speed_mps",
 )
 
+# When the adaptive controllers left their compliant phase and by which rule ("stop
+# speed", or "creep": fallctl.maths.lmpc.recombine.stopping_rule), so a campaign tells
+# the falls that stopped by creeping (pd and low-pd have no such phase: empty cells).
+STOP_COLUMNS = ("stop_time_s", "stop_rule")
+
 
 def exception_message(exc: BaseException) -> str:
     """``"TypeName: first line of the message"``: an error row's ``error``."""
@@ -129,9 +134,10 @@ def exception_message(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {message}"
 
 
-__all__ = ["DEADLINE_COLUMNS", "FIRST_PLAN_COLUMNS", "exception_message", "fall_row"]
-
-# When the adaptive controllers left their compliant phase and by which rule ("stop
-# speed", or "creep": fallctl.maths.lmpc.recombine), so a campaign tells the falls that
-# stopped by creeping (pd and low-pd have no such phase: empty cells).
-STOP_COLUMNS = ("stop_time_s", "stop_rule")
+__all__ = [
+    "DEADLINE_COLUMNS",
+    "FIRST_PLAN_COLUMNS",
+    "STOP_COLUMNS",
+    "exception_message",
+    "fall_row",
+]

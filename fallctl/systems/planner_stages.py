@@ -20,9 +20,8 @@ from pydrake.systems.framework import LeafSystem
 from fallctl.maths.lmpc.recombine import (
     CREEP_TIME_S,
     CoMTrajectory,
-    com_stopped,
-    fall_stopped,
     slow_since,
+    stopping_rule,
 )
 from fallctl.maths.planner import (
     ReducedModelPlanner,
@@ -239,14 +238,13 @@ class LmpcSystem(LeafSystem):
         new = copy.copy(old)
         snap = self._snap.Eval(context)
         t = context.get_time()
+        rule = None
         if old.t_first_plan is not None:
             new.t_slow = slow_since(old.t_slow, t, snap.com_velocity, self._v_creep)
-        if old.t_first_plan is not None and fall_stopped(
-            snap.com_velocity, self._v_stop, t, new.t_slow, self._creep_time
-        ):
+            rule = stopping_rule(snap.com_velocity, self._v_stop, t, new.t_slow, self._creep_time)
+        if rule is not None:
             new.stopped, new.t_stop, new.s_stop = True, t, snap.com.copy()
-            slow = com_stopped(snap.com_velocity, self._v_stop)
-            new.stop_rule = "stop speed" if slow else "creep"
+            new.stop_rule = rule
             state.get_mutable_abstract_state(0).set_value(new)
             return
         step = copy.copy(self._dist.Eval(context))

@@ -36,7 +36,7 @@ from fallctl.maths.controller import (
     rest_anchor,
     servo_choice,
 )
-from fallctl.maths.lmpc.recombine import com_stopped, slow_since
+from fallctl.maths.lmpc.recombine import slow_since, stopping_rule
 from fallctl.maths.planner import nearest_surfaces
 from fallctl.maths.wbqp.impact_band import landing_floor
 from fallctl.maths.wbqp.qp import ContactPoint, WholeBodyQP
@@ -220,9 +220,11 @@ class WholeBodyController(LeafSystem):
         q, v = robot.joint_positions(snap.q), robot.joint_velocities(snap.v)
         touch = self._touch.Eval(context)
         planner, com_ref = self._planner_inputs(context)
-        t_slow = None
+        # Without a planner the controller applies the stopping rules itself, in TRACK.
+        t_slow, rule = None, None
         if planner is None and old.phase == TRACK:
             t_slow = slow_since(old.t_slow, t, snap.com_velocity, cfg.v_creep)
+            rule = stopping_rule(snap.com_velocity, cfg.v_stop, t, t_slow, cfg.creep_time_s)
         phase = next_phase(
             old.phase,
             launched=self._launched.Eval(context)[0] > 0.5,
@@ -230,12 +232,9 @@ class WholeBodyController(LeafSystem):
             com_velocity=snap.com_velocity,
             planner=planner,
             v_stop=cfg.v_stop,
-            creeping=t_slow is not None and t - t_slow >= cfg.creep_time_s,
+            creeping=rule == "creep",
         )
         rest = rest_anchor(phase, old.rest, t, snap.com, q)
-        stop_rule = old.stop_rule
-        if planner is None and phase == REST and old.phase != REST:
-            stop_rule = "stop speed" if com_stopped(snap.com_velocity, cfg.v_stop) else "creep"
         q_impact = self._q_ref.Eval(context)
         plan = phase_tasks(
             phase,
@@ -265,7 +264,7 @@ class WholeBodyController(LeafSystem):
             old,
             v=v,
             t_slow=t_slow,
-            stop_rule=stop_rule,
+            stop_rule=rule if phase == REST and old.phase == TRACK else old.stop_rule,
             phase=phase,
             n_solves=old.n_solves + 1,
             rest=rest,

@@ -23,11 +23,11 @@ __all__ = [
     "STOP_SPEED_MPS",
     "CoMTrajectory",
     "com_stopped",
-    "fall_stopped",
     "predicted_angular_momentum",
     "recombine",
     "recombine_positions",
     "slow_since",
+    "stopping_rule",
 ]
 
 # The paper's rest (section VI): the robot is at rest below 1 cm/s of CoM speed, and its
@@ -288,9 +288,17 @@ def slow_since(t_slow: float | None, t: float, sdot, v_creep: float | None) -> f
     return t if t_slow is None else t_slow
 
 
-def fall_stopped(sdot, v_stop: float, t: float, t_slow: float | None, creep_time_s: float) -> bool:
-    """Both stopping rules: |sdot| < v_stop (sec. VI), or a creep for ``creep_time_s``.
+def stopping_rule(
+    sdot, v_stop: float, t: float, t_slow: float | None, creep_time_s: float
+) -> str | None:
+    """The stopping rule that fires at time ``t`` [s]: "stop speed", "creep" or None.
 
-    ``t_slow`` is :func:`slow_since`'s at time ``t`` [s] (None: not creeping).
+    "stop speed": |sdot| < v_stop (sec. VI's criterion, :func:`com_stopped`), checked
+    first; "creep": the CoM below v_creep for ``creep_time_s`` [s] (fallctl's), with
+    ``t_slow`` :func:`slow_since`'s at ``t`` (None: not creeping).
     """
-    return com_stopped(sdot, v_stop) or (t_slow is not None and t - t_slow >= creep_time_s)
+    if com_stopped(sdot, v_stop):
+        return "stop speed"
+    if t_slow is not None and t - t_slow >= creep_time_s:
+        return "creep"
+    return None
