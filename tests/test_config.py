@@ -127,9 +127,11 @@ NON_NEGATIVE = [
     "push.start_s",
     "contact.dissipation_s_per_m",
     "wbqp.servo_velocity_jump",
+    "wbqp.hold_velocity_band",
     "wbqp.landing_jump_per_speed",
     "controller.w_posture_impact",
     "controller.impact_velocity_jump",
+    "controller.rest_velocity_band",
 ]
 
 

@@ -272,13 +272,22 @@ def test_standard_solve_commands_the_stiff_gains_around_the_phase_posture(phase)
     np.testing.assert_array_equal(c.gains_K, [40.0, 30.0, 0.0, 0.0])  # reported: the QP's
 
 
+def _banded(hold=0.0, rest=0.0):
+    return dataclasses.replace(
+        CFG,
+        rest_velocity_band=rest,
+        wbqp=dataclasses.replace(CFG.wbqp, hold_velocity_band=hold),
+    )
+
+
 def test_stiff_gains_of_a_moving_joint_in_rest_stay_within_the_limits():
     """Joint 3 (tau_max 10 N m, feed-forward -2 N m) still at -2 rad/s in REST: the stiff B
     alone would command 60 N m. Its gains are scaled until the command over the 5 ms
     interval (q extrapolated at its rate) just reaches the limit; joint 1 at 0.5 rad/s
-    keeps them."""
+    keeps them. Without the hold band (``wbqp.hold_velocity_band: 0``), the bound of the
+    tick's velocity alone."""
     v = np.array([0.0, 0.5, 0.0, -2.0])
-    c = choose(True, REST, REST, v)
+    c = choose(True, REST, REST, v, config=_banded())
     h = CFG.wbqp.control_dt
     np.testing.assert_array_equal(c.K[:3], STANDARD[0][:3])
     np.testing.assert_array_equal(c.B[:3], STANDARD[1][:3])
@@ -328,7 +337,7 @@ def test_pre_holds_the_limits_for_a_velocity_changing_as_much_as_over_the_last_i
     change dv = v - v_previous. Along velocity paths that keep changing at up to that
     rate (|qdot(s) - v| <= |dv|, integrated on a 0.1 ms grid) every joint's command
     tau_ff + K e(s) - B qdot(s) stays within its limit with v_change given; without it
-    (the tick's velocity extrapolated, no band) some path exceeds one."""
+    (the tick's velocity extrapolated, no band; the hold band off) some path exceeds one."""
     rng = np.random.default_rng(5)
     result = dataclasses.replace(solve_result(True), tau=np.array([99.5, -49.5, 19.5, -9.5]))
     v, dv = np.array([-0.01, 0.01, -0.01, 0.01]), np.full(4, 0.02)
@@ -346,12 +355,71 @@ def test_pre_holds_the_limits_for_a_velocity_changing_as_much_as_over_the_last_i
             excess = max(excess, float(np.max(np.abs(tau) - TAU_MAX)))
         return excess
 
-    banded = choose(True, PRE, PRE, v, result=result, v_change=dv)
+    off = _banded()
+    banded = choose(True, PRE, PRE, v, result=result, v_change=dv, config=off)
     assert worst(banded) <= 1e-9
     assert np.all(banded.K <= STANDARD[0]) and np.any(banded.K < STANDARD[0])
-    assert worst(choose(True, PRE, PRE, v, result=result)) > 1e-3
-    still = choose(True, PRE, PRE, result=solve_result(True), v_change=np.zeros(4))
+    assert worst(choose(True, PRE, PRE, v, result=result, config=off)) > 1e-3
+    still = choose(True, PRE, PRE, result=solve_result(True), v_change=np.zeros(4), config=off)
     np.testing.assert_array_equal(still.K, STANDARD[0])  # far from the limits, still
+
+
+@pytest.mark.parametrize(
+    "phase, config",
+    [(PRE, _banded(hold=0.3)), (REST, _banded(hold=0.3)), (REST, _banded(rest=0.3))],
+    ids=["pre-hold", "rest-hold", "rest-rest"],
+)
+def test_the_hold_band_keeps_the_limits_where_the_last_interval_showed_no_change(phase, config):
+    """A joint held near its limit whose velocity the last interval left unchanged
+    (v_change = 0), then moving within +-0.3 rad/s over the coming one (a foot starting to
+    tip under a saturated ankle, a wrist slipping on the wall): with the band
+    (``wbqp.hold_velocity_band`` in PRE and REST, ``controller.rest_velocity_band`` in
+    REST) every joint's command tau_ff + K e(s) - B qdot(s), integrated on a 0.1 ms grid
+    along random paths, stays within its limit; with no band some path exceeds one. Far
+    from the limits, the robot still, the stiff gains stay whole; nearer, they keep only
+    the room the band's own torque K delta h + B delta leaves."""
+    rng = np.random.default_rng(11)
+    band = 0.3
+    result = dataclasses.replace(solve_result(True), tau=np.array([99.5, -49.5, 19.5, -9.5]))
+    v = np.array([-0.01, 0.01, -0.01, 0.01])
+    h, ds = CFG.wbqp.control_dt, 1e-4
+    s = np.arange(0.0, h + ds / 2, ds)
+    elapsed = None if phase == PRE else 10.0  # REST long after its entering band
+
+    def worst(choice):
+        excess = -np.inf
+        for _ in range(300):
+            step = np.clip(np.cumsum(rng.normal(0, 0.3 * band, (len(s), 4)), axis=0), -band, band)
+            step[0] = 0.0
+            qdot = v + step
+            q_moved = np.vstack([np.zeros(4), np.cumsum(qdot[:-1] * ds, axis=0)])
+            tau = choice.tau_ff - choice.K * q_moved - choice.B * qdot
+            excess = max(excess, float(np.max(np.abs(tau) - TAU_MAX)))
+        return excess
+
+    kwargs = dict(result=result, rest_elapsed=elapsed, v_change=np.zeros(4))
+    banded = choose(True, phase, phase, v, config=config, **kwargs)
+    assert worst(banded) <= 1e-9
+    assert worst(choose(True, phase, phase, v, config=_banded(), **kwargs)) > 1e-3
+    still = choose(
+        True, phase, phase, result=solve_result(True), rest_elapsed=elapsed, config=config
+    )
+    K0, B0 = STANDARD
+    room = TAU_MAX - np.abs(solve_result(True).tau)
+    expected = np.minimum(1.0, room / (K0 * band * h + B0 * band))
+    np.testing.assert_allclose(still.K, K0 * expected, rtol=1e-12)
+    assert expected[:3].tolist() == [1.0, 1.0, 1.0] and expected[3] < 1.0
+
+
+def test_the_rest_band_acts_in_rest_only():
+    """``controller.rest_velocity_band`` widens REST's band only: in PRE, the robot still
+    (joint 3 within the band's torque of its limit), the stiff gains stay whole; in REST
+    joint 3's are scaled."""
+    config = _banded(rest=0.3)
+    pre = choose(True, PRE, PRE, result=solve_result(True), config=config)
+    np.testing.assert_array_equal(pre.K, STANDARD[0])
+    rest = choose(True, REST, REST, result=solve_result(True), rest_elapsed=10.0, config=config)
+    assert rest.K[3] < STANDARD[0][3]
 
 
 @pytest.mark.parametrize("phase", [IMPACT, TRACK])

@@ -62,9 +62,11 @@ NON_NEGATIVE_KEYS = (
     "push.start_s",
     "contact.dissipation_s_per_m",
     "wbqp.servo_velocity_jump",
+    "wbqp.hold_velocity_band",
     "wbqp.landing_jump_per_speed",
     "controller.w_posture_impact",
     "controller.impact_velocity_jump",
+    "controller.rest_velocity_band",
 )
 VECTOR_KEYS = ("push.direction", "push.point_m")
 PERIOD_KEYS = ("control_period_s", "mpc_period_s")

@@ -111,6 +111,22 @@ class ControllerConfig:
     with None (11 before the velocity change), the same 28 rests. The price of None: a
     joint whose feed-forward is within B servo_velocity_jump of its limit holds its rest
     posture with scaled-down stiff gains.
+    ``rest_velocity_band`` [rad/s]: after ``rest_band_s``, REST's stiff gains are bounded
+    for any velocity within this much of the tick's (and ``wbqp.hold_velocity_band``, the
+    standard mode's, if larger): the stick-slip above, far smaller than the entering
+    band's 3 rad/s. On the G1 a wrist yaw held at 4.7-4.95 of its 5 N m, its hand on the
+    wall, changed its velocity by up to 0.21 rad/s within an interval after 0.02 over
+    the last; 0.3 rad/s covers it at a price of K delta h + B delta = 0.2 N m of the
+    wrist's room. Measured on the 200 falls of campaigns/g1_wall_mc.yaml (adaptive-mpc),
+    with ``wbqp.hold_velocity_band`` 0.1: within the limits 147 against 134 with 0 (78
+    with neither band), the same 131 rests without a strike; success 113 against 100 (58
+    with neither). REST's band, not PRE's: the same 0.3 rad/s in PRE too (as
+    ``wbqp.hold_velocity_band``) gave the G1 148 and 118 but lost the HRP-4-class robot 3
+    rests of campaigns/wall_mc.yaml's 200 and gained 1 (a saturated chest yaw held less
+    stiffly through the push changes the fall), where PRE's 0.1 changed none. With both
+    bands (0.1, 0.3) the HRP-4-class robot's outcomes are those without them on
+    campaigns/wall_mc.yaml (200 falls, 179 the same to the bit) and
+    campaigns/wall_wide.yaml (100, 89).
     """
 
     w_posture_pre: float = 1.0
@@ -132,6 +148,7 @@ class ControllerConfig:
     compliant_limbs: tuple[str, ...] = LIMB_NAMES
     reach_limbs: tuple[str, ...] = LIMB_NAMES
     rest_band_s: float | None = 0.02
+    rest_velocity_band: float = 0.3
 
 
 @dataclass(frozen=True)
@@ -435,8 +452,9 @@ def servo_choice(
         as keeping the commanded torque within the limits over the coming interval needs
         (:func:`~fallctl.maths.wbqp.servo_bound.fixed_gain_scale`: a joint still moving
         fast when REST starts; over the velocity band ``wbqp.servo_velocity_jump`` too
-        for REST's first ``rest_band_s``, and over ``v_change``); a still robot gets them
-        whole after it.
+        for REST's first ``rest_band_s``, over ``controller.rest_velocity_band`` after
+        them, over ``wbqp.hold_velocity_band`` throughout and over ``v_change``); a still
+        robot far from its limits gets them whole.
         Failed, adaptive, with no adaptive command before: the compliant
         fallback gains around q_impact. Failed otherwise: hold the last command.
     """
@@ -462,7 +480,11 @@ def servo_choice(
                 rest_elapsed_s is not None
                 and (config.rest_band_s is None or rest_elapsed_s < config.rest_band_s - 1e-9)
             )
-            band = config.wbqp.servo_velocity_jump if entering else 0.0
+            if entering:
+                band = config.wbqp.servo_velocity_jump
+            else:
+                band = config.rest_velocity_band if rest_elapsed_s is not None else 0.0
+            band = max(band, config.wbqp.hold_velocity_band)
             if v_change is not None:
                 band = np.maximum(band, np.abs(np.asarray(v_change, float)))
             c = fixed_gain_scale(K0, B0, e, v_joints, result.tau, tau_max, h, band)

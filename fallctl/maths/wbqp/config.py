@@ -46,7 +46,28 @@ class WbqpConfig:
     2.5 is the default: the rests moved within the campaign's noise (paired, 5 lost and 4
     gained; on the tree with the deferred polytope vertices 6 and 3, McNemar's exact
     p = 0.51, success 74.5 -> 80.0 %), while staying within the torque limits is the
-    method's promise; 0 keeps one band for every joint (the runs before, bit for bit). ``qddot_max``
+    method's promise; 0 keeps one band for every joint (the runs before, bit for bit).
+    ``hold_velocity_band`` [rad/s]: the standard mode's band (PRE, and REST after its
+    entering band ``controller.rest_band_s``; ``controller.rest_velocity_band`` may widen
+    REST's): its stiff gains are scaled, per joint and only as far as needed, so that the
+    PD law stays within the limits over the coming interval for any velocity within this
+    much of the tick's, besides the change the last interval had
+    (``controller.servo_choice``). Why: the tick sees a joint's velocity every 5 ms only,
+    and a joint held at its limit can change it within an interval far more than between
+    the last two ticks. On the G1 (the first 40 falls of campaigns/g1_wall_mc.yaml,
+    adaptive-mpc) 15 of the 28 falls at rest without a strike went over the limits, 12 of
+    them in the standard mode: 5 at an ankle pitch held at 34.5 of its 35 N m during the
+    push, whose velocity changed by 0.019 rad/s within an interval after 0.003 over the
+    last (a foot starting to tip; 1.0002 tau_max at the interval's end), and 7 at wrists
+    in REST (``controller.rest_velocity_band``). Measured on the 200 falls of
+    campaigns/g1_wall_mc.yaml (adaptive-mpc, before REST's band): 0.1 rad/s took the
+    falls within the limits from 78 to 134, the same 131 rests without a strike (10
+    gained, 10 lost), success 29.0 -> 50.0 % (43 gained, 1 lost); on the HRP-4-class
+    robot it changed no outcome of campaigns/wall_mc.yaml's 200 falls (194 of them the
+    same to the bit) nor of campaigns/wall_wide.yaml's 100. The price: a joint within
+    K delta h + B delta of its limit keeps only the room left (the G1's ankle 0.32 N m
+    of 35 at 0.1 rad/s); a joint farther from its limit keeps the stiff gains whole.
+    ``qddot_max``
     [rad/s^2] bounds joint accelerations, ``force_max`` [N] each generator weight.
     ``daqp_miss``: what a tick does when DAQP cannot finish (iteration limit, cycling):
     "clarabel" (default) redoes it with Clarabel (exact; on the G1 with reference offsets,
@@ -137,6 +158,7 @@ class WbqpConfig:
     servo_dt: float = 0.001
     control_dt: float = 0.005
     servo_velocity_jump: float = 3.0
+    hold_velocity_band: float = 0.1
     landing_jump_per_speed: float = 2.5
     qddot_max: float = 500.0
     force_max: float = 5000.0
