@@ -321,15 +321,33 @@ def test_the_first_rest_interval_holds_the_limits_for_any_velocity_in_the_band()
         tau = c.tau_ff + c.K * (ANCHOR.q - (ANCHOR.q + q_moved)) - c.B * qdot
         assert np.all(np.abs(tau) <= TAU_MAX + 1e-9)
     # The band lasts rest_band_s: a later REST tick inside it is bounded the same way, the
-    # first one after it, the robot still, gets the stiff gains whole.
+    # first one after it, the robot still (the hold bands off), gets the stiff gains whole.
     inside = choose(True, REST, REST, v, rest_elapsed=CFG.rest_band_s - CFG.wbqp.control_dt)
     np.testing.assert_array_equal(inside.K, c.K)
-    still = choose(True, REST, REST, rest_elapsed=CFG.rest_band_s)
+    still = choose(True, REST, REST, rest_elapsed=CFG.rest_band_s, config=_banded())
     np.testing.assert_array_equal(still.K, STANDARD[0])
     # rest_band_s None: the band holds for all of REST, a late tick bounded the same way.
     always = dataclasses.replace(CFG, rest_band_s=None)
     late = choose(True, REST, REST, v, rest_elapsed=10.0, config=always)
     np.testing.assert_array_equal(late.K, c.K)
+
+
+def worst_interval_excess(choice, v, band, scale, rng, n_paths=300) -> float:
+    """Largest |tau(s)| - tau_max of ``choice``'s servo law over the 5 ms interval, along
+    ``n_paths`` random velocity paths from the tick's ``v`` (joints at their posture),
+    random walks of step ``scale`` clipped to +-``band`` [rad/s], q integrated on a
+    0.1 ms grid."""
+    h, ds = CFG.wbqp.control_dt, 1e-4
+    s = np.arange(0.0, h + ds / 2, ds)
+    excess = -np.inf
+    for _ in range(n_paths):
+        step = np.clip(np.cumsum(rng.normal(0, 1.0, (len(s), 4)) * scale, axis=0), -band, band)
+        step[0] = 0.0
+        qdot = v + step
+        q_moved = np.vstack([np.zeros(4), np.cumsum(qdot[:-1] * ds, axis=0)])
+        tau = choice.tau_ff - choice.K * q_moved - choice.B * qdot
+        excess = max(excess, float(np.max(np.abs(tau) - TAU_MAX)))
+    return excess
 
 
 def test_pre_holds_the_limits_for_a_velocity_changing_as_much_as_over_the_last_interval():
@@ -341,19 +359,9 @@ def test_pre_holds_the_limits_for_a_velocity_changing_as_much_as_over_the_last_i
     rng = np.random.default_rng(5)
     result = dataclasses.replace(solve_result(True), tau=np.array([99.5, -49.5, 19.5, -9.5]))
     v, dv = np.array([-0.01, 0.01, -0.01, 0.01]), np.full(4, 0.02)
-    h, ds = CFG.wbqp.control_dt, 1e-4
-    s = np.arange(0.0, h + ds / 2, ds)
 
     def worst(choice):
-        excess = -np.inf
-        for _ in range(300):
-            step = np.clip(np.cumsum(rng.normal(0, 0.3, (len(s), 4)) * dv, axis=0), -dv, dv)
-            step[0] = 0.0
-            qdot = v + step
-            q_moved = np.vstack([np.zeros(4), np.cumsum(qdot[:-1] * ds, axis=0)])
-            tau = choice.tau_ff - choice.K * q_moved - choice.B * qdot
-            excess = max(excess, float(np.max(np.abs(tau) - TAU_MAX)))
-        return excess
+        return worst_interval_excess(choice, v, dv, 0.3 * dv, rng)
 
     off = _banded()
     banded = choose(True, PRE, PRE, v, result=result, v_change=dv, config=off)
@@ -382,20 +390,11 @@ def test_the_hold_band_keeps_the_limits_where_the_last_interval_showed_no_change
     band = 0.3
     result = dataclasses.replace(solve_result(True), tau=np.array([99.5, -49.5, 19.5, -9.5]))
     v = np.array([-0.01, 0.01, -0.01, 0.01])
-    h, ds = CFG.wbqp.control_dt, 1e-4
-    s = np.arange(0.0, h + ds / 2, ds)
+    h = CFG.wbqp.control_dt
     elapsed = None if phase == PRE else 10.0  # REST long after its entering band
 
     def worst(choice):
-        excess = -np.inf
-        for _ in range(300):
-            step = np.clip(np.cumsum(rng.normal(0, 0.3 * band, (len(s), 4)), axis=0), -band, band)
-            step[0] = 0.0
-            qdot = v + step
-            q_moved = np.vstack([np.zeros(4), np.cumsum(qdot[:-1] * ds, axis=0)])
-            tau = choice.tau_ff - choice.K * q_moved - choice.B * qdot
-            excess = max(excess, float(np.max(np.abs(tau) - TAU_MAX)))
-        return excess
+        return worst_interval_excess(choice, v, band, 0.3 * band, rng)
 
     kwargs = dict(result=result, rest_elapsed=elapsed, v_change=np.zeros(4))
     banded = choose(True, phase, phase, v, config=config, **kwargs)

@@ -154,7 +154,10 @@ def test_torque_controlled_arms_command_the_qp_torque(setup):
 @pytest.mark.parametrize("rest_band_s", [0.02, None])
 def test_without_planner_rest_starts_on_the_com_speed(setup, rest_band_s):
     robot, snap, _, _, _, (K0, _) = setup
-    config = ControllerConfig(rest_band_s=rest_band_s)
+    # The hold bands off: REST's entering band alone (the hold bands: test_controller).
+    config = ControllerConfig(
+        rest_band_s=rest_band_s, rest_velocity_band=0.0, wbqp=WbqpConfig(hold_velocity_band=0.0)
+    )
     wbc, context = controller(setup, with_planner=False, config=config)
     fix(wbc, context, robot, snap, touch=ALL_LIMBS, launched=True)
     tick(wbc, context)
