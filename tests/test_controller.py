@@ -301,37 +301,6 @@ def test_stiff_gains_of_a_moving_joint_in_rest_stay_within_the_limits():
     assert np.abs(unscaled).max() > 5 * TAU_MAX[3]
 
 
-def test_the_first_rest_interval_holds_the_limits_for_any_velocity_in_the_band():
-    """Entering REST (the tick after TRACK) the stiff gains are bounded over the adaptive
-    rows' velocity band: along random velocity paths within +-servo_velocity_jump of the
-    tick's (jumps included), integrated on a 0.1 ms grid, every joint's command
-    tau_ff + K e(s) - B qdot(s) stays within its limit; the next REST tick, the robot
-    still, gets the stiff gains whole."""
-    rng = np.random.default_rng(3)
-    v = np.array([0.0, 0.5, 0.0, -2.0])
-    c = choose(True, REST, TRACK, v)
-    band, h, ds = CFG.wbqp.servo_velocity_jump, CFG.wbqp.control_dt, 1e-4
-    s = np.arange(0.0, h + ds / 2, ds)
-    assert np.all(c.K <= STANDARD[0]) and np.all(c.K < STANDARD[0])  # every joint scaled
-    for _ in range(300):
-        dv = np.clip(np.cumsum(rng.normal(0, 1.0, (len(s), 4)), axis=0), -band, band)
-        dv[0] = 0.0
-        qdot = v + dv
-        q_moved = np.vstack([np.zeros(4), np.cumsum(qdot[:-1] * ds, axis=0)])
-        tau = c.tau_ff + c.K * (ANCHOR.q - (ANCHOR.q + q_moved)) - c.B * qdot
-        assert np.all(np.abs(tau) <= TAU_MAX + 1e-9)
-    # The band lasts rest_band_s: a later REST tick inside it is bounded the same way, the
-    # first one after it, the robot still (the hold bands off), gets the stiff gains whole.
-    inside = choose(True, REST, REST, v, rest_elapsed=CFG.rest_band_s - CFG.wbqp.control_dt)
-    np.testing.assert_array_equal(inside.K, c.K)
-    still = choose(True, REST, REST, rest_elapsed=CFG.rest_band_s, config=_banded())
-    np.testing.assert_array_equal(still.K, STANDARD[0])
-    # rest_band_s None: the band holds for all of REST, a late tick bounded the same way.
-    always = dataclasses.replace(CFG, rest_band_s=None)
-    late = choose(True, REST, REST, v, rest_elapsed=10.0, config=always)
-    np.testing.assert_array_equal(late.K, c.K)
-
-
 def worst_interval_excess(choice, v, band, scale, rng, n_paths=300) -> float:
     """Largest |tau(s)| - tau_max of ``choice``'s servo law over the 5 ms interval, along
     ``n_paths`` random velocity paths from the tick's ``v`` (joints at their posture),
@@ -348,6 +317,30 @@ def worst_interval_excess(choice, v, band, scale, rng, n_paths=300) -> float:
         tau = choice.tau_ff - choice.K * q_moved - choice.B * qdot
         excess = max(excess, float(np.max(np.abs(tau) - TAU_MAX)))
     return excess
+
+
+def test_the_first_rest_interval_holds_the_limits_for_any_velocity_in_the_band():
+    """Entering REST (the tick after TRACK) the stiff gains are bounded over the adaptive
+    rows' velocity band: along random velocity paths within +-servo_velocity_jump of the
+    tick's (jumps included), integrated on a 0.1 ms grid, every joint's command
+    tau_ff + K e(s) - B qdot(s) stays within its limit; the next REST tick, the robot
+    still, gets the stiff gains whole."""
+    rng = np.random.default_rng(3)
+    v = np.array([0.0, 0.5, 0.0, -2.0])
+    c = choose(True, REST, TRACK, v)
+    band = CFG.wbqp.servo_velocity_jump
+    assert np.all(c.K <= STANDARD[0]) and np.all(c.K < STANDARD[0])  # every joint scaled
+    assert worst_interval_excess(c, v, band, 1.0, rng) <= 1e-9
+    # The band lasts rest_band_s: a later REST tick inside it is bounded the same way, the
+    # first one after it, the robot still (the hold bands off), gets the stiff gains whole.
+    inside = choose(True, REST, REST, v, rest_elapsed=CFG.rest_band_s - CFG.wbqp.control_dt)
+    np.testing.assert_array_equal(inside.K, c.K)
+    still = choose(True, REST, REST, rest_elapsed=CFG.rest_band_s, config=_banded())
+    np.testing.assert_array_equal(still.K, STANDARD[0])
+    # rest_band_s None: the band holds for all of REST, a late tick bounded the same way.
+    always = dataclasses.replace(CFG, rest_band_s=None)
+    late = choose(True, REST, REST, v, rest_elapsed=10.0, config=always)
+    np.testing.assert_array_equal(late.K, c.K)
 
 
 def test_pre_holds_the_limits_for_a_velocity_changing_as_much_as_over_the_last_interval():

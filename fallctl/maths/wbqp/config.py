@@ -47,7 +47,9 @@ class WbqpConfig:
     gained; on the tree with the deferred polytope vertices 6 and 3, McNemar's exact
     p = 0.51, success 74.5 -> 80.0 %), while staying within the torque limits is the
     method's promise; 0 keeps one band for every joint (the runs before, bit for bit).
-    ``hold_velocity_band`` [rad/s]: the standard mode's band (PRE, and REST after its
+    ``hold_velocity_band`` [rad/s] (fallctl's extension: eq. 1's bound over the servo
+    interval, ``servo_bound``, carried to the standard QP, which the paper does not
+    bound between ticks): the standard mode's band (PRE, and REST after its
     entering band ``controller.rest_band_s``; ``controller.rest_velocity_band`` may widen
     REST's): its stiff gains are scaled, per joint and only as far as needed, so that the
     PD law stays within the limits over the coming interval for any velocity within this
