@@ -360,8 +360,14 @@ def test_closed_loop_with_terminal_cost_is_slower_but_stops():
 
 
 @pytest.mark.parametrize("row_capacity", [0, 64])
-def test_update_returns_the_programs_qp_to_the_bit(row_capacity):
-    """DAQP solves the matrices update() returns instead of reading the program back."""
+def test_update_returns_the_programs_qp_to_rounding(row_capacity):
+    """DAQP solves the matrices update() returns instead of reading the program back.
+
+    The same QP to a few units in the last place, with the same zeros: the two sides
+    compute Q's products in different orders (numpy here, Eigen in Drake), and on one
+    2-core machine Q[44, 32] differed by one ulp (0.175643881826245 against
+    0.17564388182624502) where another machine gave the same bits.
+    """
     rng = np.random.default_rng(3)
     mpc = LimbMpc(39.0, LmpcConfig(row_capacity=row_capacity), limb="lh")
     for m in (30, 42, 30):  # row counts change between solves, as the polytopes do
@@ -371,4 +377,9 @@ def test_update_returns_the_programs_qp_to_the_bit(row_capacity):
         )
         written, read = mpc.update(problem), program_matrices(mpc.program)
         for field in ("Q", "b", "x_lower", "x_upper", "A", "lower", "upper"):
-            np.testing.assert_array_equal(getattr(written, field), getattr(read, field), field)
+            w, r = getattr(written, field), getattr(read, field)
+            np.testing.assert_array_equal(np.isfinite(w), np.isfinite(r), field)
+            np.testing.assert_array_equal(w == 0.0, r == 0.0, field)
+            finite = np.isfinite(w)
+            np.testing.assert_array_equal(w[~finite], r[~finite], field)
+            np.testing.assert_array_max_ulp(w[finite], r[finite], maxulp=4)
