@@ -1,8 +1,9 @@
 # The reach task (wbqp.w_reach > 0: a limb off its surface is brought onto it in TRACK,
-# fallctl's extension, off by default) against the default, on the falls of wall_mc.yaml
-# (same seed, sampler and ranges: the same 200 samples), adaptive-mpc.
+# fallctl's extension, on by default at 3) against the task off, on the falls of
+# wall_mc.yaml (same seed, sampler and ranges: the same 200 samples), adaptive-mpc.
+# campaigns/g1_reach.yaml is the same on the G1's falls.
 # fallctl campaign campaigns/reach.yaml [--samples N] [--out DIR]
-# python benchmarks/paired_campaigns.py DIR:adaptive-mpc@default DIR:adaptive-mpc@reach
+# python benchmarks/paired_campaigns.py DIR:adaptive-mpc@no_reach DIR:adaptive-mpc@default
 name: reach
 base: wall_fall
 controllers: [adaptive-mpc]
@@ -12,7 +13,7 @@ sampler: sobol
 duration_s: 3.0
 variants:
   default: {}
-  reach: {wbqp.w_reach: 3.0}
+  no_reach: {wbqp.w_reach: 0.0}
 vary:
   push.force_N: {uniform: [150, 450]}
   push.duration_s: {uniform: [0.1, 0.2]}

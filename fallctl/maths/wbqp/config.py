@@ -113,7 +113,7 @@ class WbqpConfig:
     1.1x 38 against 20 (largest 1.19 against 2.43). 0.25 and 1.0 rad saved as many of the
     fixed reference's failed falls (8 and 7 of 28, on an earlier tree) as 0.5, with more
     torque above the limits on them (25 and 25 of 28 within, against 27 at 0.5).
-    ``w_reach`` [(m/s^2)^-2] (0: off, the default), ``reach_gap_m`` [m],
+    ``w_reach`` [(m/s^2)^-2] (3 by default, 0 turns it off), ``reach_gap_m`` [m],
     ``reach_speed_mps`` and ``reach_min_speed_mps`` [m/s], ``reach_kp`` and ``reach_kd``
     [1/s]: the reach task of TRACK (fallctl's extension, ``fallctl.maths.wbqp.reach``,
     where it is measured), on the patch corners of each limb off its surface within
@@ -165,7 +165,7 @@ class WbqpConfig:
     qddot_max: float = 500.0
     force_max: float = 5000.0
     reference_offset_rad: float = 0.5
-    w_reach: float = 0.0
+    w_reach: float = 3.0
     reach_gap_m: float = 0.3
     reach_speed_mps: float = 0.5
     reach_min_speed_mps: float = 0.1

@@ -27,20 +27,35 @@ so the patch lands flat. A limb is off when none of its patch's geometries touch
 (``contact.corner_touch``, or ``contact.limb_touch`` for a patch of one geometry); it then
 joins eq. 1's contacts, and the planner's.
 
-Off by default (``WbqpConfig.w_reach`` 0), measured with ``w_reach`` 3, adaptive-mpc,
-against the default on the same falls: campaigns/reach.yaml (wall_mc's 200) 182 rests
-without a trunk or head strike against 179 (5 gained, 2 lost), strikes 16 against 19,
-200 falls within the torque limits against 199; the 100 of campaigns/wall_wide.yaml 76
-against 82 (3 gained, 9 lost), within the limits 98 against 100 (largest 1.27 against
-1.00); the G1's first 40 of campaigns/g1_wall_mc.yaml 15 against 14 (6 gained, 5
-lost), within 1.1x 36 against 39. The falls it loses mostly never come to rest: with
-more limbs on the surfaces the CoM keeps creeping at 4-20 cm/s in TRACK, above the 3 cm/s
-stop, and the robot never reaches REST. ``w_reach`` 10 on wall_mc's falls: 180 (5
-gained, 4 lost). With the creep rule (``Scenario.creep_speed_mps``, which ends TRACK on
-such a creep) against the rule alone: wall_mc 184 against 180 (5 gained, 1 lost),
-strikes 16 against 19, all 200 within the limits; wall_wide 81 against 83 (2 gained, 4
-lost), 97 within the limits against 100 (largest 1.27). Limited to the feet
-(``controller.reach_limbs: [lf, rf]``): 176 and 82; to the hands: 181 and 81.
+On by default (``WbqpConfig.w_reach`` 3; 0 turns it off). Measured, adaptive-mpc,
+against the task off on the same falls (this tree: the creep rule, the hold bands):
+
+- the G1's 200 falls of campaigns/g1_wall_mc.yaml: 152 rests without a trunk or head
+  strike against 129 (28 gained, 5 lost), strikes 47 against 65, within the torque
+  limits 156 against 148 (184 and 182 within 1.1x, largest 3.04 against 2.31), success
+  133 against 111 (66.5 against 55.5 %; paired +11.0 points, 95 % Newcombe 5.6-16.3).
+  The feet alone (``controller.reach_limbs: [lf, rf]``): 148 rests, success 118. On
+  this robot the push often rolls it onto one foot before the hands land (in 61 of its
+  65 strikes without the task a foot was off the floor most of the 200 ms after the
+  impact, as in 20 of 27 falls that held): in s0017 (355 N for 0.14 s) the left
+  foot is up from before the impact, the CoM nearly stops 0.5 s after it, then the
+  robot rocks from foot to foot and a hand leaves the wall, the CoM at 0.1-0.2 m/s
+  (above the creep rule's 6 cm/s) until the trunk strikes 2.0 s after the impact; with
+  the task it rests 1.52 s after the impact;
+- the HRP-4 class's 200 falls of campaigns/wall_mc.yaml: 184 against 180 (5 gained, 1
+  lost), strikes 16 against 19, within the limits 200 against 199, success 92.0
+  against 90.0 %;
+- the 100 of campaigns/wall_wide.yaml: 83 against 83 (2 gained, 2 lost), strikes 17
+  against 16, within the limits 98 against 100 (largest 1.26 against 1.00: a shoulder's
+  damping term when the arm is struck, 1.33 s after the impact of a fall already on one
+  foot with both hands off the wall), success 82 against 83 %.
+
+It was off before the hold bands: on that tree wall_wide gave 81 against 83 and 97
+within the limits against 100 (largest 1.27), the G1's first 40 falls 15 against 14;
+``w_reach`` 10 on wall_mc's falls 180 (5 gained, 4 lost); the feet alone 176 (wall_mc)
+and 82 (wall_wide), the hands alone 181 and 81. Without the creep rule the falls it
+lost mostly never came to rest (with more limbs on the surfaces the CoM crept at
+4-20 cm/s in TRACK, above the 3 cm/s stop): the rule ends such a creep.
 """
 
 from __future__ import annotations
