@@ -58,10 +58,9 @@ STOP_SPEED_MPS = 0.03
 # the same; campaigns/wall_wide.yaml 83 against 82 (one gained, none lost); the G1's
 # first 40 of campaigns/g1_wall_mc.yaml 13 against 14 (one lost: a wrist at 1.0125 tau_max
 # 0.44 s into REST, the G1's REST stick-slip), 7 of the 40 at rest up to 0.62 s sooner.
-# With the reach task (wbqp.w_reach 3, the default since the hold bands) it takes back
-# most falls the task left creeping: on wall_mc the task and the rule 184 against the
-# rule's 180 (5 gained, 1 lost), on wall_wide 81 against 83 then, 83 both with the hold
-# bands.
+# With the reach task (wbqp.w_reach 3, now the default) it takes back most falls the
+# task left creeping: on wall_mc the task and the rule 184 against the rule's 180 (5
+# gained, 1 lost), on wall_wide 81 against 83 before the hold bands, 83 both with them.
 CREEP_SPEED_MPS = 0.06
 CREEP_TIME_S = 0.3
 
