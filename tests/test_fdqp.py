@@ -459,6 +459,10 @@ def test_in_place_update_matches_fresh_programs(solver):
     feet = {c: A[c] for c in ("lf", "rf")}
     assert_same(qp.solve(feet, M, SDOT0), ForceDistributionQP(cfg).solve(feet, M, SDOT0))
     assert qp.n_builds == 3
+    # Back to the four limbs (a hand landing again): their programs were kept.
+    for case in (A, feet, A):
+        assert_same(qp.solve(case, M, SDOT0), ForceDistributionQP(cfg).solve(case, M, SDOT0))
+    assert qp.n_builds == 3
 
 
 def test_input_and_config_errors():

@@ -73,15 +73,20 @@ class ForceDistributionQP:
 
     Notes
     -----
-    Each form keeps its own LP and QP; they are rebuilt only when the set of limbs changes
-    or a limb has more vertices (facets) than its slots (``n_builds`` counts the builds).
+    Each form keeps an LP and a QP per set of contacting limbs (at most 15), built on the
+    set's first solve and rebuilt only when a limb has more vertices (facets) than its
+    slots (``n_builds`` counts the builds). On the 16 recorded planning states of the wall
+    fall, whose limb sets alternate, rebuilding on every change of set was 30 builds in
+    160 steps.
     ``program`` is the last solved form's QP, ``lp_program`` its max-k LP.
     """
 
     def __init__(self, config: FdqpConfig | None = None):
         self.config = config or FdqpConfig()
-        self._forms: dict[str, tuple] = {}  # form -> (limbs, caps, lp, qp, pairs)
-        self._last = ""
+        # (form, moments, limbs) -> (limbs, caps, lp, qp, pairs): one pair of programs per
+        # set of limbs, kept, so that a hand lifting off and landing again does not rebuild.
+        self._forms: dict[tuple, tuple] = {}
+        self._last: tuple = ()
         self.n_builds = 0
         self._clarabel, self._clp = ClarabelSolver(), ClpSolver()
         self.n_solver_fallbacks = 0  # solves DAQP missed, redone by Clp (LP) or Clarabel (QP)
@@ -277,12 +282,12 @@ class ForceDistributionQP:
         return res
 
     def _programs(self, inputs: FdqpInputs):
-        """(lp, qp, pairs) of the input's form, (re)built when the limbs or sizes change."""
+        """(lp, qp, pairs) of the input's form and limbs, built once, rebuilt when a size grows."""
         cfg, form = self.config, inputs.form
         sizes = (
             [len(v) for v in inputs.vertices] if form == "vertex" else [len(h) for h in inputs.h_c]
         )
-        key = (form, inputs.moments is not None)
+        key = (form, inputs.moments is not None, inputs.limbs)
         limbs, caps, lp, qp, pairs = self._forms.get(key, ((), (), None, None, None))
         if limbs != inputs.limbs or any(n > c for n, c in zip(sizes, caps, strict=True)):
             # Every padded slot costs solver time (~linear: 64 slots/limb is 2x slower than
