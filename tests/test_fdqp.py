@@ -304,6 +304,35 @@ def test_no_limb_can_brake_gives_k_zero_and_even_split(solver):
     check_sums(r, feet)
 
 
+def wedge_case(mu):
+    """Feet on the floor and hands on a wall at +x, friction pyramids of ``mu``, capped far
+    beyond the gravity load (friction, not the caps, binds)."""
+    foot = pyramid_box((0, 0, 1), mu, 3000.0, 3000.0 * mu)
+    hand = pyramid_box((-1, 0, 0), mu, 3000.0, 3000.0 * mu)
+    return {"lf": foot, "rf": foot.copy(), "lh": hand, "rh": hand.copy()}
+
+
+@pytest.mark.parametrize("mu", [0.4, 0.7, 0.95, 1.05, 1.5])
+def test_velocity_along_the_wall_is_braked_only_if_mu_squared_exceeds_one(mu):
+    """Eq. 23 asks a braking force along -sdot0. Along the wall (y) that force has no
+    normal component, so a floor reaction (f_x, f_y, f_z) plus a wall one (-n, f_y', f_z')
+    must cancel in x and z: n = f_x <= mu f_z and f_z = -f_z' <= mu n, so f_z <= mu^2 f_z:
+    zero unless mu^2 >= 1, and then no friction either (the wedge, or ladder, bound).
+    What it does in the randomised falls: fallctl.maths.fdqp.distribution's docstring."""
+    V = wedge_case(mu)
+    along = np.array([0.0, 0.5, 0.0])
+    r = ForceDistributionQP().solve_hrep(halfspaces(V), M, along)
+    assert r.success
+    if mu < 1.0:
+        assert r.k_lp == pytest.approx(0.0, abs=1e-7) and r.degenerate_reason == "k_zero"
+        assert not lp_feasible(V, 1e-3, along)
+    else:
+        k_ref = bisection_k(V, along)  # large: the caps are far away
+        assert k_ref > 1.0 and max_absorbable_k(V, M, along) == pytest.approx(k_ref, rel=1e-6)
+        assert r.k_lp == pytest.approx(min(k_ref, FdqpConfig().k_max), rel=1e-6)
+    check_sums(r, V, along)
+
+
 @pytest.mark.parametrize("solver", SOLVERS)
 def test_infeasible_gravity_names_eq22_and_residual(solver):
     V = {c: pyramid_box((0, 0, 1), 0.7, 100.0, 150.0) for c in ("lf", "rf")}  # 200 N < M g

@@ -19,6 +19,22 @@ failing on this problem.
 
 A solve raises only on invalid input; an infeasible or failed problem gives a result with
 ``success=False``, ``status`` and ``reason`` (see :mod:`fallctl.maths.fdqp.result`).
+
+**A velocity along a wall is not braked (k = 0) below unit friction.** Eq. 23 wants the
+braking forces' sum along -sdot0, and eq. 24 keeps each braking share inside its own
+(scaled) friction pyramid. For a CoM moving along the wall, the sum has no component
+normal to the floor or the wall: a floor share (f_x, f_y, f_z) and a wall share
+(-n, f_y', f_z') must cancel in x and z, so n = f_x <= mu f_z and f_z = -f_z' <= mu n,
+hence f_z <= mu^2 f_z: nothing unless mu^2 >= 1 (the wedge or ladder bound;
+``tests/test_fdqp.py`` checks it at mu = 0.4 to 1.5 against an LP). A velocity mostly
+along the wall is braked only as far as its normal and vertical parts allow. Measured on
+the 16 falls of ``campaigns/wall_mc.yaml`` that end with a trunk strike (adaptive-mpc,
+the robot on one foot, sliding along the wall at 0.3-0.8 m/s): k = 0 at 61-85 % of the
+planning steps of the first 0.5 s after the impact in 10 of them. At one such state
+(sample s0038, 0.525 s, all four limbs' polytopes) the max-k LP gives 0 along -sdot0 =
+-(0.13, 0.50, -0.11) m/s, 248 1/s along its x part alone and 824 1/s along its z part.
+k = 0 is also frequent in falls that hold (7-77 % of those steps in 5 sampled ones), from
+a small residual velocity along the wall: it is not what separates the failures.
 """
 
 from __future__ import annotations
