@@ -317,7 +317,8 @@ def test_velocity_along_the_wall_is_braked_only_if_mu_squared_exceeds_one(mu):
     """Eq. 23 asks a braking force along -sdot0. Along the wall (y) that force has no
     normal component, so a floor reaction (f_x, f_y, f_z) plus a wall one (-n, f_y', f_z')
     must cancel in x and z: n = f_x <= mu f_z and f_z = -f_z' <= mu n, so f_z <= mu^2 f_z:
-    zero unless mu^2 >= 1, and then no friction either (the wedge, or ladder, bound).
+    zero unless mu^2 >= 1, and with no normal force no friction (the wedge, or ladder,
+    bound).
     What it does in the randomised falls: fallctl.maths.fdqp.distribution's docstring."""
     V = wedge_case(mu)
     along = np.array([0.0, 0.5, 0.0])

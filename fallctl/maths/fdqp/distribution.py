@@ -29,7 +29,8 @@ hence f_z <= mu^2 f_z: nothing unless mu^2 >= 1 (the wedge or ladder bound;
 ``tests/test_fdqp.py`` checks it at mu = 0.4 to 1.5 against an LP). A velocity mostly
 along the wall is braked only as far as its normal and vertical parts allow. Measured on
 the 16 falls of ``campaigns/wall_mc.yaml`` that end with a trunk strike (adaptive-mpc,
-the robot on one foot, sliding along the wall at 0.3-0.8 m/s): k = 0 at 61-85 % of the
+the robot mostly on one foot, sliding along the wall at 0.16-0.76 m/s at the first
+plan): k = 0 at 61-85 % of the
 planning steps of the first 0.5 s after the impact in 10 of them. At one such state
 (sample s0038, 0.525 s, all four limbs' polytopes) the max-k LP gives 0 along -sdot0 =
 -(0.13, 0.50, -0.11) m/s, 248 1/s along its x part alone and 824 1/s along its z part.
