@@ -36,6 +36,9 @@ planning steps of the first 0.5 s after the impact in 10 of them. At one such st
 -(0.13, 0.50, -0.11) m/s, 248 1/s along its x part alone and 824 1/s along its z part.
 k = 0 is also frequent in falls that hold (7-77 % of those steps in 5 sampled ones), from
 a small residual velocity along the wall: it is not what separates the failures.
+``FdqpConfig.capacity = "joint"`` (each limb's total force in P_c) lifts the bound, as the
+gravity load's normal force then carries friction; on those 16 falls it changed no
+outcome.
 """
 
 from __future__ import annotations
