@@ -327,6 +327,13 @@ def test_velocity_along_the_wall_is_braked_only_if_mu_squared_exceeds_one(mu):
     if mu < 1.0:
         assert r.k_lp == pytest.approx(0.0, abs=1e-7) and r.degenerate_reason == "k_zero"
         assert not lp_feasible(V, 1e-3, along)
+        # With each limb's total force in P_c the gravity load's normal force carries
+        # friction, and the bound is gone.
+        joint = ForceDistributionQP(FdqpConfig(capacity="joint"))
+        r_joint = joint.solve_hrep(halfspaces(V), M, along)
+        assert r_joint.k_lp > 1.0
+        k_joint = min(lp_joint_k(V, along), FdqpConfig().k_max)
+        assert r_joint.k_lp == pytest.approx(k_joint, rel=1e-6)
     else:
         k_ref = bisection_k(V, along)  # large: the caps are far away
         assert k_ref > 1.0 and max_absorbable_k(V, M, along) == pytest.approx(k_ref, rel=1e-6)
