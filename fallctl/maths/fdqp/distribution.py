@@ -30,8 +30,8 @@ hence f_z <= mu^2 f_z: nothing unless mu^2 >= 1 (the wedge or ladder bound;
 along the wall is braked only as far as its normal and vertical parts allow. Measured on
 the 16 falls of ``campaigns/wall_mc.yaml`` that end with a trunk strike (adaptive-mpc,
 the robot mostly on one foot, sliding along the wall at 0.16-0.76 m/s at the first
-plan): k = 0 at 61-85 % of the
-planning steps of the first 0.5 s after the impact in 10 of them. At one such state
+plan): k = 0 at 61-85 % of the planning steps of the first 0.5 s after the impact in 10
+of them. At one such state
 (sample s0038, 0.525 s, all four limbs' polytopes) the max-k LP gives 0 along -sdot0 =
 -(0.13, 0.50, -0.11) m/s, 248 1/s along its x part alone and 824 1/s along its z part.
 k = 0 is also frequent in falls that hold (7-77 % of those steps in 5 sampled ones), from
@@ -309,7 +309,7 @@ class ForceDistributionQP:
         )
         key = (form, inputs.moments is not None, inputs.limbs)
         limbs, caps, lp, qp, pairs = self._forms.get(key, ((), (), None, None, None))
-        if limbs != inputs.limbs or any(n > c for n, c in zip(sizes, caps, strict=True)):
+        if lp is None or any(n > c for n, c in zip(sizes, caps, strict=True)):
             # Every padded slot costs solver time (~linear: 64 slots/limb is 2x slower than
             # 24), so a limb gets 25 % headroom over its size, not a power of two.
             old = dict(zip(limbs, caps, strict=True))
