@@ -180,7 +180,7 @@ def test_reference_offsets_meet_their_cap_the_pd_law_and_never_cost_more(setup):
     assert np.all(bound <= robot.tau_max[S] * (1 + 1e-9))
 
     def objective(wbqp, x):
-        prog = wbqp._program(True, len(points), False).prog
+        prog = wbqp._program(True, len(points), False).write()
         return sum(c.evaluator().Eval(x)[0] for c in prog.GetAllCosts())
 
     # Both programs hold this tick's cost (updated in place); x without the offsets is
@@ -243,7 +243,7 @@ def test_daqp_and_clarabel_give_the_same_solution(setup, adaptive):
 @pytest.mark.parametrize("offsets", [0.0, 0.5])
 @pytest.mark.parametrize("adaptive", [False, True])
 def test_program_hands_daqp_its_own_qp_to_the_bit(setup, adaptive, offsets):
-    """DAQP solves the matrices each tick wrote, not a read-back of the program: the same."""
+    """DAQP solves the matrices each tick made; the program written from them reads the same."""
     robot, snap, qp, points, _, compliant = setup
     H_diag = np.diag(snap.H)[robot.v_index]
     cfg = dataclasses.replace(qp.config, reference_offset_rad=offsets)
@@ -253,7 +253,7 @@ def test_program_hands_daqp_its_own_qp_to_the_bit(setup, adaptive, offsets):
     programs = list(wbqp._programs.values())
     assert programs and all(p.matrices is not None for p in programs)
     for program in programs:
-        read = program_matrices(program.prog)
+        read = program_matrices(program.write())
         for field in ("Q", "b", "x_lower", "x_upper", "A", "lower", "upper"):
             np.testing.assert_array_equal(getattr(program.matrices, field), getattr(read, field))
 

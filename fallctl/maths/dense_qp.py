@@ -216,7 +216,8 @@ class LeastDistanceForm:
     @classmethod
     def of(cls, m: QpMatrices) -> LeastDistanceForm | None:
         """The form of ``m``; None if Q is not positive definite (LAPACK dpotrf fails)."""
-        R, info = lapack.dpotrf(m.Q, lower=0, clean=1)
+        # Q is symmetric: Q.T is Q, Fortran-ordered, which LAPACK takes without a copy.
+        R, info = lapack.dpotrf(m.Q.T, lower=0, clean=1)
         if info != 0:
             return None
         R_inv, info = lapack.dtrtri(R, lower=0)
@@ -227,7 +228,17 @@ class LeastDistanceForm:
         M = np.empty((n + m.A.shape[0], n))
         M[:n] = R_inv
         if len(m.A):
-            M[n:] = blas.dtrmm(1.0, R_inv, m.A, side=1, lower=0)  # A R^-1, triangular
+            # R^-1 is upper triangular: columns of A R^-1 before A's first nonzero column
+            # j0 are zero, and the rest is A[:, j0:] R^-1[j0:, j0:] (the whole-body QP's
+            # rows are on its last variables, the gains: 0.95 of 2.2 Mflop).
+            used = np.flatnonzero(m.A.any(axis=0))
+            j0 = int(used[0]) if len(used) else n
+            M[n:, :j0] = 0.0
+            if j0 < n:
+                # (A R^-1)^T = R^-T A^T, on A^T's Fortran view: no copy in or out.
+                M[n:, j0:] = blas.dtrmm(
+                    1.0, R_inv[j0:, j0:], m.A[:, j0:].T, side=0, trans_a=1, lower=0
+                ).T
         return cls(R_inv, v, M, M @ v)
 
     def x_of(self, u) -> np.ndarray:
@@ -289,10 +300,11 @@ def daqp_solve(
             bounds += form.shift
             np.minimum(bounds, _DAQP_INF, out=bounds)
             np.maximum(bounds, -_DAQP_INF, out=bounds)
-        n = len(m.b)
+        # H = I and f = 0 passed as None: DAQP then skips its own transform to the
+        # least-distance form (0.03 of 0.15 ms on the adaptive whole-body QP's ticks).
         u, _, exitflag, info = daqp.solve(
-            np.eye(n),
-            np.zeros(n),
+            None,
+            None,
             form.M,
             upper,
             lower,
@@ -342,6 +354,9 @@ class DaqpWithFallback:
         rather than wait for a slower solver.
     fallback_options : SolverOptions, optional
         Its options.
+    write : callable, optional
+        Called before the fallback reads ``prog``, for an owner that hands DAQP its
+        matrices and writes the program only when a solver reads it; returns nothing.
     **settings
         DAQP settings (``daqp_solve``).
     """
@@ -351,9 +366,11 @@ class DaqpWithFallback:
         prog: MathematicalProgram,
         fallback: SolverInterface,
         fallback_options: SolverOptions | None = None,
+        write=None,
         **settings,
     ):
         self.prog, self.fallback = prog, fallback
+        self.write = write
         self.fallback_options = fallback_options or SolverOptions()
         self.settings = settings
         self.reader: ProgramReader | None = None
@@ -382,6 +399,8 @@ class DaqpWithFallback:
         self.n_fallbacks += 1
         if self.fallback is None:
             return r
+        if self.write is not None:
+            self.write()
         result = self.fallback.Solve(self.prog, x_start, self.fallback_options)
         ok = result.is_success()
         status = f"DAQP {r.status}, then {result.get_solution_result().name}"

@@ -49,39 +49,40 @@ class WbqpProgram:
         self.box = prog.AddBoundingBoxConstraint(self.lb, self.ub, x)
         self.cost = prog.AddQuadraticCost(np.eye(nx), np.zeros(nx), x, is_convex=True)
         self.daqp = None  # a dense_qp.DaqpWithFallback, made by the first DAQP solve
-        self.matrices: QpMatrices | None = None  # the QP as the last update wrote it
+        self.matrices: QpMatrices | None = None  # the QP of the last update
+        self._unwritten = None  # the last update's rows, until write() puts them in prog
 
     def update(self, joint_v_index, tick, qddot_lo_hi, tau_bound, gain_ub, lambda_max):
-        """Write one tick's cost, rows and box in place (no new constraint is ever added).
+        """Make one tick's cost, rows and box (no new constraint is ever added).
 
         ``tick``: the tick's terms (``steps.TickTerms``); ``qddot_lo_hi``: joint
         acceleration bounds [rad/s^2]; ``tau_bound``: |tau~| bound of the torque joints;
         ``gain_ub``: the upper bounds of (k, b, |p~|) (adaptive mode) or None;
         ``lambda_max``: bound of each scaled generator weight of the tick's points.
 
-        Returns the program's QP as written, in ``dense_qp.ProgramReader``'s order, for
-        DAQP to solve without reading it back (a test checks it against the reader's).
+        Returns the program's QP, in ``dense_qp.ProgramReader``'s order, for DAQP to solve
+        as is. The MathematicalProgram itself is written by :meth:`write`, when a solver
+        that reads it needs it (a test checks the two to the bit): DAQP solves the matrices,
+        and writing a program it would not read cost 0.05 ms of a 1.4 ms adaptive tick.
         """
         layout = self.layout
         A, lower, upper = [], [], []
+        accel = None
         if self.accel is not None:
             lo, hi = qddot_lo_hi
             bias = tick.qddot_bias[joint_v_index]
-            A_accel = tick.qddot_of_x[joint_v_index]
-            self.accel.evaluator().UpdateCoefficients(A_accel, lo - bias, hi - bias)
-            A.append(A_accel)
-            lower.append(lo - bias)
-            upper.append(hi - bias)
+            accel = (tick.qddot_of_x[joint_v_index], lo - bias, hi - bias)
+            A.append(accel[0])
+            lower.append(accel[1])
+            upper.append(accel[2])
         if tick.scaling is not None:
             u = self.torque_upper
-            self.torque.evaluator().UpdateCoefficients(tick.torque_rows, np.full(len(u), -_INF), u)
             rows = np.zeros((len(u), layout.nx))
             rows[:, self._gain_index] = tick.torque_rows
             A.append(rows)
             lower.append(np.full(len(u), -_INF))
             upper.append(u)
         self._write_box(tick, tau_bound, gain_ub, lambda_max)
-        self.cost.evaluator().UpdateCoefficients(tick.Q, tick.b, 0.0, is_convex=True)
         self.matrices = QpMatrices(
             0.5 * (tick.Q + tick.Q.T),
             tick.b,
@@ -91,7 +92,24 @@ class WbqpProgram:
             np.concatenate(lower) if lower else np.zeros(0),
             np.concatenate(upper) if upper else np.zeros(0),
         )
+        self._unwritten = (accel, tick.torque_rows)
         return self.matrices
+
+    def write(self) -> MathematicalProgram:
+        """The MathematicalProgram with the last :meth:`update`'s QP written in (idempotent)."""
+        if self._unwritten is None:
+            return self.prog
+        accel, torque_rows = self._unwritten
+        m = self.matrices
+        if accel is not None:
+            self.accel.evaluator().UpdateCoefficients(*accel)
+        if torque_rows is not None:
+            u = self.torque_upper
+            self.torque.evaluator().UpdateCoefficients(torque_rows, np.full(len(u), -_INF), u)
+        self.box.evaluator().set_bounds(m.x_lower, m.x_upper)
+        self.cost.evaluator().UpdateCoefficients(m.Q, m.b, 0.0, is_convex=True)
+        self._unwritten = None
+        return self.prog
 
     def _write_box(self, tick, tau_bound, gain_ub, lambda_max):
         layout = self.layout
@@ -104,7 +122,6 @@ class WbqpProgram:
             ub[layout.i_k], ub[layout.i_b] = gain_ub[:2]
             if layout.n_offset:  # |p~| <= c k <= c k_max: the rows bind first
                 lb[layout.i_p], ub[layout.i_p] = -gain_ub[2], gain_ub[2]
-        self.box.evaluator().set_bounds(lb, ub)
 
 
 def failure_reason(status: str) -> str:

@@ -63,6 +63,8 @@ the limit from 16 to 3 (above 1.1: 13 to 1) and the summed excess from 10.41 to 
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 
@@ -87,24 +89,38 @@ def interval_rows(alpha, beta, e_hat, v_hat, qdot, h: float, delta_v: float) -> 
     numpy.ndarray
         Rows in blocks of m: +(tick), -(tick), +(end), -(end), over [k (m), b (m)].
     """
-    alpha, beta = np.asarray(alpha, float), np.asarray(beta, float)
-    m_b = delta_v / np.asarray(v_hat, float)
-    m_k = delta_v * h / np.asarray(e_hat, float)
-    alpha_h = alpha - np.asarray(qdot, float) * h / np.asarray(e_hat, float)
-    m = len(alpha)
+    a_k, a_b = interval_coefficients(alpha, beta, e_hat, v_hat, qdot, h, delta_v)
+    m = len(a_k) // 4
     A = np.zeros((4 * m, 2 * m))
-    rows = np.arange(m)
-    for block, (a_k, a_b) in enumerate(
-        (
-            (alpha, -beta + m_b),
-            (-alpha, beta + m_b),
-            (alpha_h + m_k, -beta + m_b),
-            (-alpha_h + m_k, beta + m_b),
-        )
-    ):
-        A[block * m + rows, rows] = a_k
-        A[block * m + rows, m + rows] = a_b
+    rows, cols = _block_diagonal(m)
+    A[rows, cols] = a_k
+    A[rows, cols + m] = a_b
     return A
+
+
+def interval_coefficients(alpha, beta, e_hat, v_hat, qdot, h: float, delta_v: float):
+    """The k and b coefficients (4m,) each of :func:`interval_rows`' rows, in its order.
+
+    Row i of A [k; b] <= 1 is a_k[i] k_j + a_b[i] b_j, j = i mod m: the rows' only two
+    nonzero entries (each row is one joint's).
+    """
+    alpha, beta = np.asarray(alpha, float), np.asarray(beta, float)
+    e_hat = np.asarray(e_hat, float)
+    m_b = delta_v / np.asarray(v_hat, float)
+    m_k = delta_v * h / e_hat
+    alpha_h = alpha - np.asarray(qdot, float) * h / e_hat
+    a_k = np.concatenate([alpha, -alpha, alpha_h + m_k, m_k - alpha_h])
+    a_b = np.concatenate([m_b - beta, beta + m_b, m_b - beta, beta + m_b])
+    return a_k, a_b
+
+
+@functools.lru_cache(maxsize=8)
+def _block_diagonal(m: int):
+    """(rows, joints) of 4 stacked m-row blocks, row b m + j on joint j (read-only)."""
+    rows = np.arange(4 * m)
+    joints = np.tile(np.arange(m), 4)
+    rows.flags.writeable = joints.flags.writeable = False
+    return rows, joints
 
 
 def interval_torque_bound(K, B, e, qdot, h: float, delta_v: float, p=0.0) -> np.ndarray:
@@ -175,4 +191,9 @@ def fixed_gain_scale(K, B, e, qdot, tau_ff, tau_max, h: float, delta_v=0.0) -> n
     return c
 
 
-__all__ = ["fixed_gain_scale", "interval_rows", "interval_torque_bound"]
+__all__ = [
+    "fixed_gain_scale",
+    "interval_coefficients",
+    "interval_rows",
+    "interval_torque_bound",
+]

@@ -17,13 +17,18 @@ each can be checked on its own against a hand computation.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg import lapack
 
 from fallctl.errors import WbqpInputError
-from fallctl.maths.wbqp.servo_bound import interval_rows, interval_torque_bound
+from fallctl.maths.wbqp.servo_bound import (
+    interval_coefficients,
+    interval_rows,
+    interval_torque_bound,
+)
 from fallctl.maths.wbqp.terms import ContactPoint, Tasks, VariableLayout
 
 LAMBDA_SCALE = 10.0  # [N] per unit of the scaled generator weights
@@ -149,42 +154,50 @@ def acceleration_tasks(cfg, tasks: Tasks, nv, joint_v_index, q, qdot, points, co
     per contact point, a_p = -(Jdot_p v + k_v J_p v) (module docstring of ``qp``).
     Constants are dropped.
     """
-    W = (cfg.w_qddot if tasks.w_qddot is None else tasks.w_qddot) * np.eye(nv)
-    r = np.zeros(nv)
+    # The Jacobian tasks stacked, each row with its weight: one product J^T diag(w) J
+    # rather than one per task (0.08 -> 0.04 ms a tick).
+    jacobians, targets, weights = [], [], []
+
+    def add(J_t, a_t, w_t):
+        jacobians.append(J_t)
+        targets.append(a_t)
+        weights.append(np.full(len(a_t), float(w_t)))
+
     if tasks.com is not None:
-        w = cfg.w_com if tasks.w_com is None else tasks.w_com
         s, sdot, J_com, Jdot_v_com = com[:4]
         s_ref, sdot_ref, sddot_ref = tasks.com
         a_com = sddot_ref + cfg.com_kp * (s_ref - s) + cfg.com_kd * (sdot_ref - sdot) - Jdot_v_com
-        W += w * J_com.T @ J_com
-        r += w * J_com.T @ a_com
+        add(J_com, a_com, cfg.w_com if tasks.w_com is None else tasks.w_com)
     if tasks.L_ref is not None:
         if com is None or len(com) < 7 or com[6] is None:
             raise WbqpInputError(
                 "whole-body QP: the angular-momentum task needs (L, A_L, Adot_L v) after the "
                 "CoM terms in com"
             )
-        A_L, a_L, w = angular_momentum_task(cfg, tasks.L_ref, *com[4:7])
-        W += w * A_L.T @ A_L
-        r += w * A_L.T @ a_L
+        add(*angular_momentum_task(cfg, tasks.L_ref, *com[4:7]))
+    if tasks.reach is not None:
+        add(*tasks.reach, cfg.w_reach)
+    if points:
+        a_points = -np.concatenate(
+            [np.asarray(p.Jdot_v).reshape(3) + cfg.contact_damping * p.velocity for p in points]
+        )
+        add(np.vstack([p.J for p in points]), a_points, cfg.w_contact)
+    if jacobians:
+        J = np.vstack(jacobians) if len(jacobians) > 1 else jacobians[0]
+        w = np.concatenate(weights)
+        wJ = w[:, None] * J
+        W = J.T @ wJ
+        r = wJ.T @ np.concatenate(targets)
+    else:
+        W, r = np.zeros((nv, nv)), np.zeros(nv)
+    diagonal = np.einsum("ii->i", W)  # a writable view
+    diagonal += cfg.w_qddot if tasks.w_qddot is None else tasks.w_qddot
     if tasks.q_ref is not None:
         w = cfg.w_posture if tasks.w_posture is None else tasks.w_posture
         kp = cfg.posture_kp if tasks.posture_kp is None else tasks.posture_kp
         kd = cfg.posture_kd if tasks.posture_kd is None else tasks.posture_kd
-        W[joint_v_index, joint_v_index] += w
+        diagonal[joint_v_index] += w
         r[joint_v_index] += w * (kp * (tasks.q_ref - q) - kd * qdot)
-    if tasks.reach is not None:
-        J_reach, a_reach = tasks.reach
-        W += cfg.w_reach * (J_reach.T @ J_reach)
-        r += cfg.w_reach * (J_reach.T @ a_reach)
-    if points:
-        # All points' sticking tasks in one product (stacked 3-row blocks).
-        J_points = np.vstack([p.J for p in points])
-        a_points = -np.concatenate(
-            [np.asarray(p.Jdot_v).reshape(3) + cfg.contact_damping * p.velocity for p in points]
-        )
-        W += cfg.w_contact * (J_points.T @ J_points)
-        r += cfg.w_contact * (J_points.T @ a_points)
     return W, r
 
 
@@ -203,15 +216,17 @@ def add_regularisation(Q, layout: VariableLayout, tau_of_x, tau_max, w, scaling,
     gains in units of their maxima ``K_max``, ``B_max`` over the compliant joints.
     """
     w_tau, w_lambda, w_gain = w
-    tau_normalised = tau_of_x / tau_max[:, None]
-    Q += 2 * w_tau * tau_normalised.T @ tau_normalised
+    # lambda's columns of tau_of_x are zero: the product over the other columns only.
+    torques = slice(layout.n_lambda, layout.nx)
+    tau_normalised = tau_of_x[:, torques] / tau_max[:, None]
+    Q[torques, torques] += (2 * w_tau) * (tau_normalised.T @ tau_normalised)
+    diagonal = np.einsum("ii->i", Q)  # a writable view: no fancy (i, i) indexing
     if scaling is not None:
-        gains = np.concatenate([layout.i_k, layout.i_b])
-        Q[gains, gains] += (
+        gains = slice(layout.n_lambda + len(layout.torque_joints), layout.nx - layout.n_offset)
+        diagonal[gains] += (
             2 * w_gain * np.concatenate([scaling.sigma_K / K_max, scaling.sigma_B / B_max]) ** 2
         )
-    lam = layout.i_lambda
-    Q[lam, lam] += 2 * w_lambda * LAMBDA_SCALE**2
+    diagonal[: layout.n_lambda] += 2 * w_lambda * LAMBDA_SCALE**2
     return Q
 
 
@@ -264,23 +279,35 @@ def gain_rows(scaling: GainScaling, v_S, cfg, delta_v: float, offsets: bool = Fa
     keep |delta| <= delta_max = ``cfg.reference_offset_rad``: p = K delta is linear in the
     variables where delta itself (times K) would be bilinear.
     """
-    A = interval_rows(
-        scaling.alpha,
-        scaling.beta,
-        scaling.e_hat,
-        scaling.v_hat,
-        v_S,
-        cfg.control_dt,
-        delta_v,
-    )
+    args = (scaling.alpha, scaling.beta, scaling.e_hat, scaling.v_hat, v_S, cfg.control_dt)
     if not offsets:
-        return A
+        return interval_rows(*args, delta_v)
+    a_k, a_b = interval_coefficients(*args, delta_v)
     m = len(scaling.alpha)
-    eye = np.eye(m)
-    c = np.diag(offset_cap(cfg.reference_offset_rad, scaling))
-    torque = np.hstack([A, np.vstack([eye, -eye, eye, -eye])])
-    bound = np.block([[-c, np.zeros((m, m)), eye], [-c, np.zeros((m, m)), -eye]])
-    return np.vstack([torque, bound])
+    rows, cols, p_signs, bound_p = _offset_pattern(m)
+    c = offset_cap(cfg.reference_offset_rad, scaling)
+    A = np.zeros((6 * m, 3 * m))
+    # Written through one fixed pattern: stacking the blocks cost 0.1 ms a tick.
+    A[rows, cols] = np.concatenate([a_k, a_b, p_signs, -c, -c, bound_p])
+    return A
+
+
+@functools.lru_cache(maxsize=8)
+def _offset_pattern(m: int):
+    """The nonzero entries of :func:`gain_rows`' (6m, 3m) rows with offsets, over [k, b, p~].
+
+    (rows, columns, p~'s signs in the torque rows, p~'s in the bound rows): the 4m torque
+    rows' k, b and p~ entries (p~ with the row's sign, +, -, +, - by block), then the 2m
+    bound rows' k (-c) and p~ (+1, -1) entries.
+    """
+    j4, r4 = np.tile(np.arange(m), 4), np.arange(4 * m)
+    j2, r2 = np.tile(np.arange(m), 2), 4 * m + np.arange(2 * m)
+    rows = np.concatenate([r4, r4, r4, r2, r2])
+    cols = np.concatenate([j4, m + j4, 2 * m + j4, j2, 2 * m + j2])
+    arrays = (rows, cols, np.repeat([1.0, -1.0, 1.0, -1.0], m), np.repeat([1.0, -1.0], m))
+    for a in arrays:
+        a.flags.writeable = False
+    return arrays
 
 
 def offset_cap(delta_max: float, scaling: GainScaling) -> np.ndarray:
