@@ -196,16 +196,18 @@ class LeastDistanceForm:
     0.5 x^T Q x + b^T x = 0.5 |u|^2 - 0.5 |v|^2, and every bound of x and row a^T x becomes
     a row of M = [R^{-1}; A R^{-1}] with its bounds shifted by M v; x = R^{-1} (u - v).
     This is the transformation DAQP makes itself at setup, in its own loops; made here
-    with LAPACK and BLAS, DAQP gets an identity Hessian, whose setup is nearly free
-    (fallctl's numerics: eq. 1's optimum is unchanged). On the 46 adaptive whole-body QP
-    (eq. 1) ticks of the paper's wall fall with reference offsets
+    with LAPACK and BLAS, DAQP gets H = I and f = 0 (passed as None, so that it skips the
+    transform altogether) (fallctl's numerics: eq. 1's optimum is unchanged). On the 46
+    adaptive whole-body QP (eq. 1) ticks of the paper's wall fall with reference offsets
     (102-110 variables, 156 rows; ``benchmarks/bench_wbqp.py``) DAQP's setup was 0.53 ms
     of a 0.7 ms solve; in this form a cold solve took 0.60 ms median against 0.92 (p99
     0.87 against 1.60), with the same iterations and the same cost to 3e-14 relative; in
     the loop's replay (working-set starts, two runs) the adaptive solve took 0.50-0.59 ms
     median against 0.76-0.82. DAQP's simple bounds become general rows, so its duals
     keep their order (box, then rows) and a working set carries over between the two
-    forms.
+    forms. Later on the same ticks (``bench_wbqp.py --before``, three alternating runs):
+    the Fortran-ordered LAPACK calls (Q.T is Q), A R^-1 over A's used columns only and
+    None for H = I, f = 0 took the adaptive solve from 0.33-0.38 to 0.29-0.35 ms median.
     """
 
     R_inv: np.ndarray
