@@ -258,6 +258,23 @@ def test_program_hands_daqp_its_own_qp_to_the_bit(setup, adaptive, offsets):
             np.testing.assert_array_equal(getattr(program.matrices, field), getattr(read, field))
 
 
+@pytest.mark.parametrize("adaptive", [False, True])
+def test_a_daqp_miss_is_redone_on_the_program_written_for_its_tick(setup, adaptive):
+    """DAQP stopped after one iteration misses; Clarabel then solves the program, which the
+    QP writes only for it: the answer of an exact solve of the same tick, not of the tick
+    before (whose program, other CoM weight, would give other torques)."""
+    exact, missing = with_config(setup), with_config(setup, daqp_iter_limit=1)
+    previous, _, _, _ = solve(missing, adaptive, w_com=0.0)
+    before = missing[2].n_solver_fallbacks
+    r, _, _, _ = solve(missing, adaptive)
+    reference, _, _, _ = solve(exact, adaptive)
+    assert missing[2].n_solver_fallbacks == before + 1, r.status
+    assert r.success and reference.success
+    tau_max = setup[0].tau_max.max()
+    np.testing.assert_allclose(r.tau, reference.tau, atol=1e-3 * tau_max)
+    assert np.abs(previous.tau - reference.tau).max() > 1e-2 * tau_max
+
+
 def test_reach_task_drives_a_lifted_foot_toward_its_target(setup):
     """At the wall impact with the left foot taken off the contacts, the reach task
     (wbqp.reach) brings the foot's corner accelerations toward the task's a_k: nearer

@@ -196,8 +196,8 @@ class LeastDistanceForm:
     0.5 x^T Q x + b^T x = 0.5 |u|^2 - 0.5 |v|^2, and every bound of x and row a^T x becomes
     a row of M = [R^{-1}; A R^{-1}] with its bounds shifted by M v; x = R^{-1} (u - v).
     This is the transformation DAQP makes itself at setup, in its own loops; made here
-    with LAPACK and BLAS, DAQP gets H = I and f = 0 (passed as None, so that it skips the
-    transform altogether) (fallctl's numerics: eq. 1's optimum is unchanged). On the 46
+    with LAPACK and BLAS, DAQP gets H = I and f = 0, passed as None so that it skips the
+    transform altogether (fallctl's numerics: eq. 1's optimum is unchanged). On the 46
     adaptive whole-body QP (eq. 1) ticks of the paper's wall fall with reference offsets
     (102-110 variables, 156 rows; ``benchmarks/bench_wbqp.py``) DAQP's setup was 0.53 ms
     of a 0.7 ms solve; in this form a cold solve took 0.60 ms median against 0.92 (p99
