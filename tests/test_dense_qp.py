@@ -110,6 +110,28 @@ def test_a_solve_daqp_cannot_finish_is_redone_by_the_fallback_and_counted():
     assert not r.success and "IterationLimit" in r.status and alone.n_fallbacks == 1
 
 
+def test_the_fallback_reads_the_program_its_owner_writes_only_then():
+    """An owner that hands DAQP matrices and writes its program on demand: ``write`` runs
+    before a fallback solve (and only then), so the fallback solves this solve's QP."""
+    prog, x, (Q, b, A, E) = random_program(4)
+    m = program_matrices(prog)
+    moved = dataclasses.replace(m, b=m.b + 1.0)  # this solve's QP; prog still holds m
+    cost = prog.quadratic_costs()[0].evaluator()
+    writes = []
+
+    def write():
+        writes.append(1)
+        cost.UpdateCoefficients(Q, b + 1.0)
+
+    exact = daqp_solve(moved)
+    solver = DaqpWithFallback(prog, ClarabelSolver(), write=write)
+    assert solver.solve(None, moved).success and not writes  # DAQP alone: nothing written
+    missing = DaqpWithFallback(prog, ClarabelSolver(), write=write, iter_limit=1)
+    r = missing.solve(None, moved)
+    assert r.success and missing.n_fallbacks == 1 and writes == [1]
+    np.testing.assert_allclose(r.x, exact.x, atol=1e-6)
+
+
 @pytest.mark.parametrize("seed", range(5))
 def test_a_working_set_warm_start_reaches_the_cold_optimum_in_fewer_iterations(seed):
     """A sequence of perturbed programs (a tick's coefficients moving): started from the

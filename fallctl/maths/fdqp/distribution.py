@@ -279,7 +279,13 @@ class ForceDistributionQP:
     def _daqp(self, program, fallback, fallback_options, **settings) -> ResultView:
         """A DAQP solve of ``program`` (its reader made once), its misses counted."""
         if program.daqp is None:  # once per program: its bindings read
-            program.daqp = DaqpWithFallback(program.prog, fallback, fallback_options, **settings)
+            program.daqp = DaqpWithFallback(
+                program.prog,
+                fallback,
+                fallback_options,
+                write=getattr(program, "write_program", None),  # the H-form writes on demand
+                **settings,
+            )
         before = program.daqp.n_fallbacks
         res = ResultView(program.daqp.solve(matrices=program.matrices))
         self.n_solver_fallbacks += program.daqp.n_fallbacks - before

@@ -111,10 +111,11 @@ class HrepProgram:
         self.k_index = 8 * n_limbs
         self.moments = moments
         nx = self.k_index + 1 + (6 if moments else 0)
-        self.prog = MathematicalProgram()
+        self._prog = MathematicalProgram()
         self.daqp = None  # a dense_qp.DaqpWithFallback, made by the first DAQP solve
         self.matrices: QpMatrices | None = None  # the QP as the last write left it
-        self.x = self.prog.NewContinuousVariables(nx, "x")
+        self._unwritten = None  # the last write's bounds, until write_program()
+        self.x = self._prog.NewContinuousVariables(nx, "x")
         n_eq = 12 if moments else 6
         self.A_eq = np.zeros((n_eq, nx), order="F")
         for j in range(n_limbs):
@@ -123,41 +124,43 @@ class HrepProgram:
             ] = np.eye(3)
         if moments:
             self.A_eq[6:, self.k_index + 1 :] = -np.eye(6)
-            self.slack = self.prog.AddBoundingBoxConstraint(
+            self.slack = self._prog.AddBoundingBoxConstraint(
                 np.zeros(6), np.zeros(6), self.x[self.k_index + 1 :]
             )
-        self.eq = self.prog.AddLinearEqualityConstraint(self.A_eq, np.zeros(n_eq), self.x)
+        self.eq = self._prog.AddLinearEqualityConstraint(self.A_eq, np.zeros(n_eq), self.x)
         rows = 2 * int(sum(caps))
         self.A_in = np.zeros((rows, nx), order="F")
-        self.facets = self.prog.AddLinearConstraint(
+        self.facets = self._prog.AddLinearConstraint(
             self.A_in, np.full(rows, -np.inf), np.zeros(rows), self.x
         )
         A24 = np.hstack([np.eye(n_limbs), np.eye(n_limbs)])
-        self.prog.AddLinearConstraint(
+        self._prog.AddLinearConstraint(
             A24, np.full(n_limbs, -np.inf), np.ones(n_limbs), self.x[6 * n_limbs : 8 * n_limbs]
         )
         self._A24 = np.zeros((n_limbs, nx))  # over the whole x, for the matrices
         self._A24[:, 6 * n_limbs : 8 * n_limbs] = A24
-        self.box = self.prog.AddBoundingBoxConstraint(
+        self.box = self._prog.AddBoundingBoxConstraint(
             np.zeros(2 * n_limbs + 1),
             np.full(2 * n_limbs + 1, np.inf),
             self.x[6 * n_limbs : self.k_index + 1],
         )
         if weights is None:
             self.Q, self.q = np.zeros((nx, nx)), -np.eye(nx)[self.k_index]
-            self.prog.AddLinearCost(self.q, 0.0, self.x)
+            self._prog.AddLinearCost(self.q, 0.0, self.x)
         else:
             self.Q, self.q = _balance_cost(n_limbs, weights, pairs, nx)
             if moments:
                 idx = np.arange(self.k_index + 1, nx)
                 self.Q[idx, idx] += 2 * w_moment
-            self.prog.AddQuadraticCost(self.Q, self.q, self.x, is_convex=True)
+            self._prog.AddQuadraticCost(self.Q, self.q, self.x, is_convex=True)
 
     def write(self, inputs, s_g, s_a, k_lb, k_ub, pairs=None, hard=True) -> None:
         """Write eq. 22-23's right side and k column, the facets of each P_c, k's bounds.
 
         With moments: eq. 22'-23''s rows from ``inputs.moments``, the slacks boxed to 0
-        when ``hard``, free otherwise.
+        when ``hard``, free otherwise. Into :attr:`matrices`, which DAQP solves; the
+        MathematicalProgram gets them when read (:attr:`prog`): writing programs DAQP
+        does not read cost 0.06 ms of a 3.5 ms planning step (loaded host).
         """
         n_limbs, M = self.n_limbs, inputs.M
         self.A_eq[3:6, self.k_index] = M * inputs.sdot0 / s_a
@@ -170,8 +173,6 @@ class HrepProgram:
                 self.A_eq[9:12, 3 * (n_limbs + j) : 3 * (n_limbs + j) + 3] = block
             self.A_eq[9:12, self.k_index] = mom.L0 / (s_a * mom.ell)
             bound = 0.0 if hard else np.inf
-            self.slack.evaluator().set_bounds(np.full(6, -bound), np.full(6, bound))
-        self.eq.evaluator().UpdateCoefficients(self.A_eq, b)
         A = self.A_in
         A[:] = 0.0
         rows = len(A)
@@ -186,12 +187,30 @@ class HrepProgram:
             A[o : o + m, 6 * n_limbs + j] = -h / s_g
             A[o_a : o_a + m, 3 * (n_limbs + j) : 3 * (n_limbs + j) + 3] = G
             A[o_a : o_a + m, 7 * n_limbs + j] = -h / s_a
-        self.facets.evaluator().UpdateCoefficients(A, np.full(rows, -np.inf), upper)
         lb = np.zeros(2 * n_limbs + 1)
         ub = np.full(2 * n_limbs + 1, np.inf)
         lb[-1], ub[-1] = k_lb, k_ub
-        self.box.evaluator().set_bounds(lb, ub)
-        self.matrices = self._matrices(b, upper, lb, ub, bound if self.moments else None)
+        slack_bound = bound if self.moments else None
+        self.matrices = self._matrices(b, upper, lb, ub, slack_bound)
+        self._unwritten = (b, upper, lb, ub, slack_bound)
+
+    @property
+    def prog(self) -> MathematicalProgram:
+        """The MathematicalProgram, with the last :meth:`write` in it."""
+        return self.write_program()
+
+    def write_program(self) -> MathematicalProgram:
+        """Put the last :meth:`write` into the MathematicalProgram (idempotent)."""
+        if self._unwritten is not None:
+            b, upper, lb, ub, slack_bound = self._unwritten
+            if slack_bound is not None:
+                self.slack.evaluator().set_bounds(np.full(6, -slack_bound), np.full(6, slack_bound))
+            self.eq.evaluator().UpdateCoefficients(self.A_eq, b)
+            rows = len(self.A_in)
+            self.facets.evaluator().UpdateCoefficients(self.A_in, np.full(rows, -np.inf), upper)
+            self.box.evaluator().set_bounds(lb, ub)
+            self._unwritten = None
+        return self._prog
 
     def _matrices(self, b, upper, lb, ub, slack_bound) -> QpMatrices:
         """The program's QP as :meth:`write` left it, in ``dense_qp.ProgramReader``'s order.

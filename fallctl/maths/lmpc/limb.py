@@ -182,7 +182,8 @@ class LimbMpc:
         A0 = self._pattern(row_count(1, cfg.row_capacity)).A
         ub0 = np.ones(A0.shape[0])
         self._con = self._prog.AddLinearConstraint(A0, -np.inf * ub0, ub0, self._U)
-        self._solver = LmpcSolver(self._prog, cfg)
+        self._unwritten = None  # the last update's coefficients, until write_program()
+        self._solver = LmpcSolver(self._prog, cfg, write=self.write_program)
 
     @property
     def n_solver_fallbacks(self) -> int:
@@ -191,7 +192,21 @@ class LimbMpc:
 
     @property
     def program(self) -> MathematicalProgram:
-        """The limb's ``MathematicalProgram`` (for inspection; updated by :meth:`solve`)."""
+        """The limb's ``MathematicalProgram``, with the last update written in (inspection)."""
+        return self.write_program()
+
+    def write_program(self) -> MathematicalProgram:
+        """Write the last :meth:`update`'s coefficients into the program (idempotent).
+
+        DAQP solves the matrices :meth:`update` returns; the program is written only for
+        a solver that reads it (OSQP, DAQP's fallback) or a reader of :attr:`program`.
+        """
+        if self._unwritten is not None:
+            G, lb, ub, b = self._unwritten
+            self._con.evaluator().UpdateCoefficients(self._pattern(G.shape[0]).fill([G]), lb, ub)
+            # The Hessian is fixed: its scaled copy is made once, only l changes.
+            self._cost.evaluator().UpdateCoefficients(self._Q_scaled, b, 0.0, True)
+            self._unwritten = None
         return self._prog
 
     def _pattern(self, m: int) -> BlockPattern:
@@ -212,21 +227,21 @@ class LimbMpc:
         self._U_prev = None
 
     def update(self, problem: LimbProblem) -> QpMatrices:
-        """Write the cost and constraint coefficients of a checked ``problem`` in place.
+        """The cost and constraint coefficients of a checked ``problem``, as a QP.
 
-        Returns the program's QP as written, for DAQP to solve without reading it back
-        (the same bits as ``dense_qp.program_matrices`` of the program: a test checks).
+        Returns the QP for DAQP to solve as is; :meth:`write_program` puts the same
+        coefficients into the program when a solver reads it (the same bits as
+        ``dense_qp.program_matrices`` of the program: a test checks). Writing a program
+        DAQP does not read cost 0.15 ms of a 3.5 ms planning step (4 limbs, loaded host).
         """
         N = self.config.N
         cap = row_count(len(problem.h_c), self.config.row_capacity)
         G, h = pad_rows(problem.G_c, problem.h_c, cap)
         ub = np.tile(h, N)
         lb = np.full_like(ub, -np.inf)
-        self._con.evaluator().UpdateCoefficients(self._pattern(G.shape[0]).fill([G]), lb, ub)
         lin = self.L @ np.concatenate((problem.s0, problem.sdot0_c, problem.g_c))
         b = 2.0 * self.cost_scale * lin
-        # The Hessian is fixed: its scaled copy is made once, only l changes.
-        self._cost.evaluator().UpdateCoefficients(self._Q_scaled, b, 0.0, True)
+        self._unwritten = (G, lb, ub, b)
         # blockdiag(G, ..., G), dense: step k's rows and forces are the (k, k) block.
         A = np.zeros((N, len(h), N, 3))
         A[self._steps, :, self._steps, :] = G

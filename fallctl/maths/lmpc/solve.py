@@ -40,16 +40,20 @@ class LmpcSolver:
         The program; U (3N per limb) must be its only decision variables.
     config : LmpcConfig
         ``solver`` and OSQP's settings.
+    write : callable, optional
+        Writes the owner's pending coefficients into ``prog`` before a solver reads it
+        (an owner that hands DAQP its matrices and writes the program only on demand).
     """
 
-    def __init__(self, prog: MathematicalProgram, config: LmpcConfig):
+    def __init__(self, prog: MathematicalProgram, config: LmpcConfig, write=None):
         self.name = config.solver
         self._prog = prog
+        self._write = write
         # OSQP is the solver of "osqp" and DAQP's fallback (public: benchmarks time it).
         self.osqp, self.osqp_options = OsqpSolver(), osqp_options(config)
         self._daqp = None
         if config.solver == "daqp":
-            self._daqp = DaqpWithFallback(prog, self.osqp, self.osqp_options)
+            self._daqp = DaqpWithFallback(prog, self.osqp, self.osqp_options, write=write)
 
     @property
     def n_fallbacks(self) -> int:
@@ -66,6 +70,8 @@ class LmpcSolver:
             r = self._daqp.solve(guess, matrices)
             U = r.x if r.success else np.full(self._prog.num_vars(), np.nan)
             return SolveOutcome(U, r.success, f"DAQP {r.status}", r.iterations)
+        if self._write is not None:
+            self._write()
         result = self.osqp.Solve(self._prog, guess, self.osqp_options)
         iterations = int(getattr(result.get_solver_details(), "iter", -1))
         # U is the program's only variable: get_x_val() is it, without a lookup.
