@@ -180,7 +180,7 @@ def test_reference_offsets_meet_their_cap_the_pd_law_and_never_cost_more(setup):
     assert np.all(bound <= robot.tau_max[S] * (1 + 1e-9))
 
     def objective(wbqp, x):
-        prog = wbqp._program(True, len(points), False).write()
+        prog = wbqp._program(True, len(points), False).prog
         return sum(c.evaluator().Eval(x)[0] for c in prog.GetAllCosts())
 
     # Both programs hold this tick's cost (updated in place); x without the offsets is
@@ -253,7 +253,7 @@ def test_program_hands_daqp_its_own_qp_to_the_bit(setup, adaptive, offsets):
     programs = list(wbqp._programs.values())
     assert programs and all(p.matrices is not None for p in programs)
     for program in programs:
-        read = program_matrices(program.write())
+        read = program_matrices(program.prog)
         for field in ("Q", "b", "x_lower", "x_upper", "A", "lower", "upper"):
             np.testing.assert_array_equal(getattr(program.matrices, field), getattr(read, field))
 

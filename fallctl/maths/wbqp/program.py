@@ -23,7 +23,7 @@ class WbqpProgram:
     def __init__(self, layout: VariableLayout, n_joints: int, accel_rows: bool):
         self.layout = layout
         nx = layout.nx
-        prog = self.prog = MathematicalProgram()
+        prog = self._prog = MathematicalProgram()
         x = self.x = prog.NewContinuousVariables(nx, "x")
         self.accel = None
         if accel_rows:
@@ -50,7 +50,7 @@ class WbqpProgram:
         self.cost = prog.AddQuadraticCost(np.eye(nx), np.zeros(nx), x, is_convex=True)
         self.daqp = None  # a dense_qp.DaqpWithFallback, made by the first DAQP solve
         self.matrices: QpMatrices | None = None  # the QP of the last update
-        self._unwritten = None  # the last update's rows, until write() puts them in prog
+        self._unwritten = None  # the last update's rows, until write_program()
 
     def update(self, joint_v_index, tick, qddot_lo_hi, tau_bound, gain_ub, lambda_max):
         """Make one tick's cost, rows and box (no new constraint is ever added).
@@ -61,9 +61,9 @@ class WbqpProgram:
         ``lambda_max``: bound of each scaled generator weight of the tick's points.
 
         Returns the program's QP, in ``dense_qp.ProgramReader``'s order, for DAQP to solve
-        as is. The MathematicalProgram itself is written by :meth:`write`, when a solver
-        that reads it needs it (a test checks the two to the bit): DAQP solves the matrices,
-        and writing a program it would not read cost 0.05 ms of a 1.4 ms adaptive tick.
+        as is. The MathematicalProgram itself is written by :meth:`write_program` when a
+        solver or a reader of :attr:`prog` needs it (a test checks the two to the bit):
+        writing a program DAQP would not read cost 0.05 ms of a 1.4 ms adaptive tick.
         """
         layout = self.layout
         A, lower, upper = [], [], []
@@ -95,10 +95,15 @@ class WbqpProgram:
         self._unwritten = (accel, tick.torque_rows)
         return self.matrices
 
-    def write(self) -> MathematicalProgram:
-        """The MathematicalProgram with the last :meth:`update`'s QP written in (idempotent)."""
+    @property
+    def prog(self) -> MathematicalProgram:
+        """The MathematicalProgram, with the last :meth:`update` in it."""
+        return self.write_program()
+
+    def write_program(self) -> MathematicalProgram:
+        """Put the last :meth:`update`'s QP into the MathematicalProgram (idempotent)."""
         if self._unwritten is None:
-            return self.prog
+            return self._prog
         accel, torque_rows = self._unwritten
         m = self.matrices
         if accel is not None:
@@ -109,7 +114,7 @@ class WbqpProgram:
         self.box.evaluator().set_bounds(m.x_lower, m.x_upper)
         self.cost.evaluator().UpdateCoefficients(m.Q, m.b, 0.0, is_convex=True)
         self._unwritten = None
-        return self.prog
+        return self._prog
 
     def _write_box(self, tick, tau_bound, gain_ub, lambda_max):
         layout = self.layout

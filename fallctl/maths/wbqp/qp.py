@@ -188,7 +188,7 @@ class WholeBodyQP:
         ``n_points``: the number of contact points, default the capacity.
         """
         n_points = self.max_points if n_points is None else n_points
-        return self._program(adaptive, n_points, True).write()
+        return self._program(adaptive, n_points, True).prog
 
     def generators(self, point: ContactPoint) -> np.ndarray:
         """The point's friction-pyramid edges as columns (3, 4), world frame (eq. 12).
@@ -417,7 +417,7 @@ class WholeBodyQP:
                 prog.daqp = DaqpWithFallback(
                     prog.prog,
                     fallback,
-                    write=prog.write,
+                    write=prog.write_program,
                     iter_limit=self.config.daqp_iter_limit,
                     # The adaptive mode's 100-110 variables: DAQP's own setup was most
                     # of its solve. The standard mode's 79 gain nothing (0.10 -> 0.12 ms).
@@ -425,7 +425,7 @@ class WholeBodyQP:
                 )
             r = prog.daqp.solve(x_start, matrices)
             return r.success, r.x if r.success else x_start, r.status
-        result = self._solver.Solve(prog.write(), x_start, self._options)
+        result = self._solver.Solve(prog.prog, x_start, self._options)
         ok = result.is_success()
         # x is the program's only decision vector: get_x_val() is it, without a lookup.
         return ok, result.get_x_val() if ok else x_start, str(result.get_solution_result())

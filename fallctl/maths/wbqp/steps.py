@@ -154,50 +154,42 @@ def acceleration_tasks(cfg, tasks: Tasks, nv, joint_v_index, q, qdot, points, co
     per contact point, a_p = -(Jdot_p v + k_v J_p v) (module docstring of ``qp``).
     Constants are dropped.
     """
-    # The Jacobian tasks stacked, each row with its weight: one product J^T diag(w) J
-    # rather than one per task (0.08 -> 0.04 ms a tick).
-    jacobians, targets, weights = [], [], []
-
-    def add(J_t, a_t, w_t):
-        jacobians.append(J_t)
-        targets.append(a_t)
-        weights.append(np.full(len(a_t), float(w_t)))
-
+    W = (cfg.w_qddot if tasks.w_qddot is None else tasks.w_qddot) * np.eye(nv)
+    r = np.zeros(nv)
     if tasks.com is not None:
+        w = cfg.w_com if tasks.w_com is None else tasks.w_com
         s, sdot, J_com, Jdot_v_com = com[:4]
         s_ref, sdot_ref, sddot_ref = tasks.com
         a_com = sddot_ref + cfg.com_kp * (s_ref - s) + cfg.com_kd * (sdot_ref - sdot) - Jdot_v_com
-        add(J_com, a_com, cfg.w_com if tasks.w_com is None else tasks.w_com)
+        W += w * J_com.T @ J_com
+        r += w * J_com.T @ a_com
     if tasks.L_ref is not None:
         if com is None or len(com) < 7 or com[6] is None:
             raise WbqpInputError(
                 "whole-body QP: the angular-momentum task needs (L, A_L, Adot_L v) after the "
                 "CoM terms in com"
             )
-        add(*angular_momentum_task(cfg, tasks.L_ref, *com[4:7]))
-    if tasks.reach is not None:
-        add(*tasks.reach, cfg.w_reach)
-    if points:
-        a_points = -np.concatenate(
-            [np.asarray(p.Jdot_v).reshape(3) + cfg.contact_damping * p.velocity for p in points]
-        )
-        add(np.vstack([p.J for p in points]), a_points, cfg.w_contact)
-    if jacobians:
-        J = np.vstack(jacobians) if len(jacobians) > 1 else jacobians[0]
-        w = np.concatenate(weights)
-        wJ = w[:, None] * J
-        W = J.T @ wJ
-        r = wJ.T @ np.concatenate(targets)
-    else:
-        W, r = np.zeros((nv, nv)), np.zeros(nv)
-    diagonal = np.einsum("ii->i", W)  # a writable view
-    diagonal += cfg.w_qddot if tasks.w_qddot is None else tasks.w_qddot
+        A_L, a_L, w = angular_momentum_task(cfg, tasks.L_ref, *com[4:7])
+        W += w * A_L.T @ A_L
+        r += w * A_L.T @ a_L
     if tasks.q_ref is not None:
         w = cfg.w_posture if tasks.w_posture is None else tasks.w_posture
         kp = cfg.posture_kp if tasks.posture_kp is None else tasks.posture_kp
         kd = cfg.posture_kd if tasks.posture_kd is None else tasks.posture_kd
-        diagonal[joint_v_index] += w
+        W[joint_v_index, joint_v_index] += w
         r[joint_v_index] += w * (kp * (tasks.q_ref - q) - kd * qdot)
+    if tasks.reach is not None:
+        J_reach, a_reach = tasks.reach
+        W += cfg.w_reach * (J_reach.T @ J_reach)
+        r += cfg.w_reach * (J_reach.T @ a_reach)
+    if points:
+        # All points' sticking tasks in one product (stacked 3-row blocks).
+        J_points = np.vstack([p.J for p in points])
+        a_points = -np.concatenate(
+            [np.asarray(p.Jdot_v).reshape(3) + cfg.contact_damping * p.velocity for p in points]
+        )
+        W += cfg.w_contact * (J_points.T @ J_points)
+        r += cfg.w_contact * (J_points.T @ a_points)
     return W, r
 
 
