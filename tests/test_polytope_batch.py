@@ -4,7 +4,7 @@ and cached friction pyramids (eq. 12) give the maps, rows and vertices of the re
 import numpy as np
 import pytest
 
-from fallctl.errors import ModelError, NonFiniteInputError, SingularLimbError
+from fallctl.errors import FallctlError, ModelError, NonFiniteInputError, SingularLimbError
 from fallctl.maths.planner import ReducedModelPlanner, nearest_surfaces
 from fallctl.maths.polytope.batch import limb_force_maps
 from fallctl.maths.polytope.force_map import limb_force_map
@@ -14,6 +14,7 @@ from fallctl.maths.polytope.friction import (
     friction_pyramid_edges,
 )
 from fallctl.maths.polytope.limb import limb_polytope
+from fallctl.maths.polytope.limb_batch import limb_polytopes
 from fallctl.maths.polytope.zonotope import PARALLEL_TOL
 from fallctl.model.spec import LIMB_NAMES
 
@@ -107,3 +108,101 @@ def test_planner_polytopes_match_the_per_limb_reference(wall_impact):
         merge = PARALLEL_TOL * np.abs(fmap.C_c * tau).sum() + 1e-9 * scale
         assert (cdd.G_c @ got.vertices.T - cdd.h_c[:, None]).max() < merge
         assert (got.G_c @ cdd.vertices.T - got.h_c[:, None]).max() < merge
+
+
+def _polytope_requests(wall_impact, mu=0.7):
+    """limb -> limb_polytope's inputs at the wall impact (the planner's own)."""
+    robot, snap, surfaces = wall_impact
+    maps = limb_force_maps(_terms(wall_impact))
+    out = {}
+    for c in LIMB_NAMES:
+        tau_max = robot.tau_max[robot.limb_joints[c]]
+        surface = surfaces[robot.spec.limb(c).surface]
+        out[c] = (maps[c].C_c, maps[c].d_c, -tau_max, tau_max, mu, surface.E)
+    return out
+
+
+def _assert_same_polytope(got, ref):
+    for field in ("G_c", "h_c", "G_act", "h_act", "G_f", "origin_margin_N"):
+        np.testing.assert_array_equal(getattr(got, field), getattr(ref, field), err_msg=field)
+    for field in ("method", "n_generators", "n_merged", "rows_screened", "origin_in_zonotope"):
+        assert getattr(got, field) == getattr(ref, field), field
+    np.testing.assert_array_equal(got.vertices, ref.vertices)  # deferred, then enumerated
+
+
+@pytest.fixture
+def per_limb_calls(monkeypatch):
+    """The limbs limb_polytopes hands to limb_polytope (off its stacked path)."""
+    import fallctl.maths.polytope.limb_batch as limb_batch
+
+    calls = []
+
+    def counted(limb, *args, **kwargs):
+        calls.append(limb)
+        return limb_polytope(limb, *args, **kwargs)
+
+    monkeypatch.setattr(limb_batch, "limb_polytope", counted)
+    return calls
+
+
+def test_stacked_polytopes_match_each_limb_alone(wall_impact, per_limb_calls):
+    """Eq. 10-13 for arms and legs stacked: limb_polytope's rows, offsets and (deferred)
+    vertices to the bit, at the wall impact and under random torque limits and surfaces."""
+    requests = _polytope_requests(wall_impact)
+    got = limb_polytopes(requests)
+    assert per_limb_calls == []  # all four on the stacked path
+    for c, args in requests.items():
+        _assert_same_polytope(got[c], limb_polytope(c, *args, enumerate_vertices=False))
+    rng = np.random.default_rng(5)
+    for _ in range(5):
+        varied = {}
+        for c, (C, d, lo, hi, _mu, _E) in requests.items():
+            lo = lo * rng.uniform(0.5, 1.5, len(lo))  # asymmetric limits: a moved centre
+            hi = hi * rng.uniform(0.5, 1.5, len(hi))
+            Q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+            varied[c] = (C, d, lo, hi, rng.uniform(0.3, 1.2), Q * np.sign(np.linalg.det(Q)))
+        got = limb_polytopes(varied)
+        assert per_limb_calls == []
+        for c, args in varied.items():
+            try:
+                ref = limb_polytope(c, *args, enumerate_vertices=False)
+            except FallctlError as exc:
+                assert type(got[c]) is type(exc) and str(got[c]) == str(exc)
+                continue
+            _assert_same_polytope(got[c], ref)
+
+
+def test_stacked_polytopes_hand_the_unusual_limbs_to_the_per_limb_path(wall_impact, per_limb_calls):
+    """Parallel generators (merged), a zero-length one, the origin outside the zonotope
+    (vertices enumerated), a bad friction coefficient and a NaN: each limb gets exactly
+    what limb_polytope gives it, result or named error, and the others are unaffected."""
+    requests = _polytope_requests(wall_impact)
+    C, d, lo, hi, mu, E = requests["lh"]
+    parallel = C.copy()
+    parallel[:, 1] = 2.0 * parallel[:, 0]
+    zero = C.copy()
+    zero[:, 2] = 0.0
+    C_r, d_r, lo_r, hi_r, mu_r, E_r = requests["rh"]
+    far = d_r - 1e6 * E_r[:, 2]  # pulled off the surface: the origin outside
+    Cf, df, lof, hif, muf, Ef = requests["lf"]
+    nan = Cf.copy()
+    nan[0, 0] = np.nan
+    cases = {
+        "lh": (parallel, d, lo, hi, mu, E),
+        "rh": (C_r, far, lo_r, hi_r, mu_r, E_r),
+        "lf": (nan, df, lof, hif, muf, Ef),
+        "rf": (*requests["rf"][:4], -0.5, requests["rf"][5]),
+    }
+    for extra in ({}, {"lh": (zero, d, lo, hi, mu, E)}):
+        per_limb_calls.clear()
+        got = limb_polytopes({**cases, **extra})
+        # The NaN takes its whole stack (lf, rf) off the fast path; lh and rh each alone.
+        assert sorted(per_limb_calls) == sorted(LIMB_NAMES)
+        for c, args in {**cases, **extra}.items():
+            try:
+                ref = limb_polytope(c, *args, enumerate_vertices=False)
+            except FallctlError as exc:
+                assert type(got[c]) is type(exc) and str(got[c]) == str(exc), c
+                continue
+            _assert_same_polytope(got[c], ref)
+    assert isinstance(got["lf"], NonFiniteInputError) and isinstance(got["rf"], FallctlError)

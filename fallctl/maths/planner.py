@@ -38,6 +38,7 @@ from fallctl.maths.lmpc.recombine import (
 from fallctl.maths.polytope.batch import limb_force_maps
 from fallctl.maths.polytope.force_map import DEFAULT_MAX_CONDITION, LimbForceMap, limb_force_map
 from fallctl.maths.polytope.limb import LimbPolytope, limb_polytope
+from fallctl.maths.polytope.limb_batch import limb_polytopes
 from fallctl.maths.snapshot import DynamicsSnapshot
 from fallctl.maths.surfaces import Surface
 from fallctl.model.index import RobotIndex
@@ -173,17 +174,16 @@ class ReducedModelPlanner:
             return touching_contact_point(snapshot, limb, surface, self.config.contact_band_m)
         return nominal_contact_point(snapshot, limb, surface)
 
+    def _polytope_args(self, fmap: LimbForceMap, limb: str, surface: Surface, mu: float):
+        """(C_c, d_c, tau_min, tau_max, mu, E_c): eq. 10-13's inputs for one limb."""
+        tau_max = self.robot.tau_max[self.robot.limb_joints[limb]]
+        return fmap.C_c, fmap.d_c, -tau_max, tau_max, mu, surface.E
+
     def _polytope(self, fmap: LimbForceMap, limb: str, surface: Surface, mu: float):
         """Eq. 10-13 of one limb from its force map; raises FallctlError."""
-        tau_max = self.robot.tau_max[self.robot.limb_joints[limb]]
         return limb_polytope(
             limb,
-            fmap.C_c,
-            fmap.d_c,
-            -tau_max,
-            tau_max,
-            mu,
-            surface.E,
+            *self._polytope_args(fmap, limb, surface, mu),
             method=self.config.polytope_method,
             # The H-form FDQP and the LMPCs read rows only: vertices on demand.
             enumerate_vertices=self.config.fdqp_form == "vertex",
@@ -209,13 +209,25 @@ class ReducedModelPlanner:
         for limb, fmap in fmaps.items():
             if isinstance(fmap, FallctlError):
                 step.limb_errors[limb] = str(fmap)
+        maps = {c: f for c, f in fmaps.items() if not isinstance(f, FallctlError)}
+        if self.config.polytope_method == "closed_form" and self.config.fdqp_form != "vertex":
+            # Rows only, vertices deferred: the limbs stacked (polytope.limb_batch), each
+            # polytope limb_polytope's to the bit.
+            polys = limb_polytopes(
+                {c: self._polytope_args(f, c, surfaces[c], mu) for c, f in maps.items()}
+            )
+        else:
+            polys = {}
+            for limb, fmap in maps.items():
+                try:
+                    polys[limb] = self._polytope(fmap, limb, surfaces[limb], mu)
+                except FallctlError as exc:
+                    polys[limb] = exc
+        for limb, poly in polys.items():
+            if isinstance(poly, FallctlError):
+                step.limb_errors[limb] = str(poly)
                 continue
-            try:
-                poly = self._polytope(fmap, limb, surfaces[limb], mu)
-            except FallctlError as exc:
-                step.limb_errors[limb] = str(exc)
-                continue
-            step.force_maps[limb], step.polytopes[limb] = fmap, poly
+            step.force_maps[limb], step.polytopes[limb] = maps[limb], poly
         step.timings["polytopes"] = time.perf_counter() - t0
 
     def distribute(self, snapshot: DynamicsSnapshot, step: PlanStep) -> None:

@@ -1,0 +1,189 @@
+r"""Eq. 10-13 for all contacting limbs at once: the planner's polytope stage, stacked.
+
+:func:`~fallctl.maths.polytope.limb.limb_polytope` makes some forty small numpy calls per
+limb (the torque zonotope, its closed-form H-representation, the screen against the
+capped pyramid); at 4 limbs their fixed cost, not the flops, is the time.
+:func:`limb_polytopes` makes each of those calls once per stack of limbs with the same
+number of joints (the two arms, the two legs), with the operations whose stacked form
+gives the same bits as the 2-D one (``matmul`` over stacks, the same ``einsum``
+reductions), so that every polytope is :func:`limb_polytope`'s to the bit (a test checks
+it on the recorded wall fall and on random maps). It covers the planner's case, the
+closed form with the vertices deferred (``enumerate_vertices=False``): a limb outside it
+(generators to merge or of zero length, coplanar triples, a flat zonotope, the origin not
+strictly inside the zonotope, bad inputs) goes through :func:`limb_polytope` itself, which
+gives the same answer or raises the named error that it always has.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fallctl.errors import FallctlError
+from fallctl.maths.polytope.friction import PyramidCache
+from fallctl.maths.polytope.intersection import screened_rows
+from fallctl.maths.polytope.limb import (
+    _PYRAMIDS,
+    LimbPolytope,
+    _VertexInputs,
+    limb_polytope,
+)
+from fallctl.maths.polytope.vertices import VERTEX_TOL, cross_rows, strict_upper
+from fallctl.maths.polytope.zonotope import (
+    DEGENERATE_TOL,
+    PARALLEL_TOL,
+    ZonotopeHrep,
+    _pairs,
+)
+
+__all__ = ["limb_polytopes"]
+
+
+def limb_polytopes(
+    requests: dict,
+    *,
+    parallel_tol: float = PARALLEL_TOL,
+    pyramids: PyramidCache | None = None,
+) -> dict[str, LimbPolytope | FallctlError]:
+    """Eq. 10-13 of every limb in ``requests``, screened rows, vertices deferred.
+
+    Parameters
+    ----------
+    requests : dict
+        limb -> (C_c (3, n) [1/m], d_c (3,) [N], tau_min (n,), tau_max (n,) [N m],
+        mu [-], E_c (3, 3)), :func:`limb_polytope`'s arguments; n may differ between limbs.
+    parallel_tol : float, optional
+        Angle [rad] for merging parallel generators.
+    pyramids : PyramidCache, optional
+        Eq. 12's rows and edges kept from step to step (default: the module-wide cache).
+
+    Returns
+    -------
+    dict
+        limb -> ``limb_polytope(..., enumerate_vertices=False)``'s polytope, or the
+        :class:`~fallctl.errors.FallctlError` it raises, in the order of ``requests``.
+    """
+    pyramids = _PYRAMIDS if pyramids is None else pyramids
+    out: dict[str, LimbPolytope | FallctlError] = {}
+    groups: dict[int, list[str]] = {}
+    for limb, (C_c, *_rest) in requests.items():
+        groups.setdefault(np.shape(C_c)[-1], []).append(limb)
+    for limbs in groups.values():
+        stacked = _stacked(limbs, [requests[c] for c in limbs], parallel_tol, pyramids)
+        for limb in limbs:
+            poly = stacked.get(limb)
+            if poly is None:  # outside the fast path: the per-limb function decides
+                try:
+                    poly = limb_polytope(
+                        limb,
+                        *requests[limb],
+                        parallel_tol=parallel_tol,
+                        pyramids=pyramids,
+                        enumerate_vertices=False,
+                    )
+                except FallctlError as exc:
+                    poly = exc
+            out[limb] = poly
+    return {limb: out[limb] for limb in requests}
+
+
+def _stacked(limbs, args, parallel_tol, pyramids) -> dict[str, LimbPolytope]:
+    """The polytopes of the limbs (equal n) that stay on the fast path; the others absent."""
+    try:
+        C = np.array([a[0] for a in args], dtype=float)  # (L, 3, n)
+        d = np.array([a[1] for a in args], dtype=float).reshape(len(args), 3)
+        lo = np.array([a[2] for a in args], dtype=float)
+        hi = np.array([a[3] for a in args], dtype=float)
+        E = np.array([a[5] for a in args], dtype=float)
+    except ValueError:  # ragged or mis-shaped inputs: each limb names its own
+        return {}
+    n = C.shape[2]
+    if (
+        C.shape[1] != 3
+        or lo.shape != (len(args), n)
+        or hi.shape != lo.shape
+        or E.shape[1:] != (3, 3)
+        or not np.isfinite(C.sum() + d.sum() + lo.sum() + hi.sum() + E.sum())
+        or np.any(hi - lo <= 0.0)
+        or n < 3
+    ):
+        return {}
+    # Eq. 10 through eq. 9: the torque zonotope's centre and generators (torque_zonotope).
+    centre = d + (C @ (0.5 * (lo + hi))[:, :, None])[:, :, 0]
+    gens = C * (0.5 * (hi - lo))[:, None, :]
+    # merge_parallel_generators' test, kept only where it finds nothing to merge or drop.
+    g = np.swapaxes(gens, 1, 2)  # (L, n, 3)
+    # A zero-length or parallel generator makes NaNs below: its limb leaves the fast path.
+    with np.errstate(divide="ignore", invalid="ignore"):
+        length = np.sqrt(np.einsum("lij,lij->li", g, g))
+        u = g / length[:, :, None]
+        cos = u @ np.swapaxes(u, 1, 2)
+        plain = (length > 1e-12 * length.max(axis=1, keepdims=True)).all(axis=1)
+        plain &= np.count_nonzero(cos * cos > 1.0 - parallel_tol**2, axis=(1, 2)) == n
+        sv = np.linalg.svd(gens, compute_uv=False)
+        plain &= sv[:, -1] / sv[:, 0] >= DEGENERATE_TOL
+        # Eq. 11 in closed form: a facet pair per generator pair (zonotope_hrep_closed_form).
+        i, j = _pairs(n)
+        N = cross_rows(g[:, i].reshape(-1, 3), g[:, j].reshape(-1, 3)).reshape(len(args), -1, 3)
+        N /= np.sqrt(np.einsum("lij,lij->li", N, N))[:, :, None]
+        coplanar = (np.abs(N @ np.swapaxes(N, 1, 2)) > 1.0 - 1e-12) & strict_upper(N.shape[1])
+    plain &= ~coplanar.any(axis=(1, 2))
+    spread = np.abs(N @ gens).sum(axis=2)
+    offset = (N @ centre[:, :, None])[:, :, 0]
+    G_act = np.concatenate((N, -N), axis=1)
+    h_act = np.concatenate((offset + spread, spread - offset), axis=1)
+    out = {}
+    for k, limb in enumerate(limbs):
+        if not plain[k]:
+            continue
+        try:
+            poly = _screened(
+                limb, args[k][4], E[k], centre[k], gens[k], G_act[k], h_act[k], pyramids
+            )
+        except FallctlError:  # e.g. a bad friction coefficient: the per-limb path names it
+            poly = None
+        if poly is not None:
+            out[limb] = poly
+    return out
+
+
+def _screened(limb, mu, E_c, centre, gens, G_act, h_act, pyramids) -> LimbPolytope | None:
+    """limb_polytope's last steps on one limb's zonotope rows; None off the fast path."""
+    if not np.ndim(mu) == 0 or not mu > 0.0:
+        return None
+    G_f, rays = pyramids.get(mu, E_c, limb=limb)
+    margin = float(h_act.min())
+    normal = E_c[:, 2]
+    cap = float(normal @ centre + np.abs(normal @ gens).sum())
+    # The origin strictly inside the zonotope (then eq. 13 is full-dimensional), a pyramid
+    # capped above zero: else the per-limb path enumerates or raises.
+    if cap <= 0.0 or not margin > VERTEX_TOL * float(np.abs(h_act).max()):
+        return None
+    outer = np.concatenate((np.zeros((1, 3)), rays * (cap * np.sqrt(1.0 + 2.0 * mu * mu))))
+    G, h, scale = screened_rows(G_act, h_act, G_f, np.zeros(4), outer, VERTEX_TOL)
+    n = gens.shape[1]
+    zon = ZonotopeHrep(
+        G_act=G_act,
+        h_act=h_act,
+        method="closed_form",
+        fallback_reason=None,
+        n_generators=n,
+        n_merged=0,
+        centre=centre,
+        generators=gens,
+    )
+    return LimbPolytope(
+        limb=limb,
+        G_c=G,
+        h_c=h * scale,
+        G_act=G_act,
+        h_act=h_act,
+        G_f=G_f,
+        method="closed_form",
+        fallback_reason=None,
+        n_generators=n,
+        n_merged=0,
+        origin_in_zonotope=True,
+        origin_margin_N=margin,
+        rows_screened=True,
+        _deferred=_VertexInputs(zon, rays, normal, cap, float(mu), outer),
+    )
