@@ -6,8 +6,9 @@ On every recorded state of the wall fall (``benchmarks/recorded.py``), alternate
 
 - ``per limb``: limb by limb ``limb_force_map`` (eq. 9) then ``limb_polytope`` with its
   friction pyramid (eq. 12) built and checked anew, vertices deferred as the planner's;
-- ``stacked``: ``ReducedModelPlanner.polytopes``, the force maps stacked by joint count
-  (``polytope.batch``) and the pyramids cached per (mu, E_c).
+- ``stacked``: ``ReducedModelPlanner.polytopes``, the force maps and the polytopes
+  stacked by joint count (``polytope.batch``, ``polytope.limb_batch``) and the pyramids
+  cached per (mu, E_c).
 
 Both give the same bits, rows and (read after the timing) vertices (checked here on every
 state, and in the tests); prints the

@@ -57,7 +57,7 @@ SHARE_ROWS = (
     ("whole step", "maths/planner.py", "plan"),
     ("  polytopes (force maps + eq. 10-13)", "maths/planner.py", "polytopes"),
     ("    force maps, 4 limbs stacked", "polytope/batch.py", "limb_force_maps"),
-    ("    limb polytopes", "polytope/limb.py", "limb_polytope"),
+    ("    limb polytopes, stacked", "polytope/limb_batch.py", "limb_polytopes"),
     ("  FDQP (eq. 22-30)", "maths/planner.py", "distribute"),
     ("  LMPCs + recombination (eq. 31-37)", "maths/planner.py", "brake"),
     ("solver calls: Drake Solve", "~", "<built-in method pydrake.solvers.Solve>"),
