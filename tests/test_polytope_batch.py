@@ -4,7 +4,13 @@ and cached friction pyramids (eq. 12) give the maps, rows and vertices of the re
 import numpy as np
 import pytest
 
-from fallctl.errors import FallctlError, ModelError, NonFiniteInputError, SingularLimbError
+from fallctl.errors import (
+    EmptyPolytopeError,
+    FallctlError,
+    ModelError,
+    NonFiniteInputError,
+    SingularLimbError,
+)
 from fallctl.maths.planner import ReducedModelPlanner, nearest_surfaces
 from fallctl.maths.polytope.batch import limb_force_maps
 from fallctl.maths.polytope.force_map import limb_force_map
@@ -196,8 +202,9 @@ def test_stacked_polytopes_hand_the_unusual_limbs_to_the_per_limb_path(wall_impa
     for extra in ({}, {"lh": (zero, d, lo, hi, mu, E)}):
         per_limb_calls.clear()
         got = limb_polytopes({**cases, **extra})
-        # The NaN takes its whole stack (lf, rf) off the fast path; lh and rh each alone.
-        assert sorted(per_limb_calls) == sorted(LIMB_NAMES)
+        # The NaN takes its whole stack (lf, rf) off the fast path, lh its generators;
+        # rh's pull-only zonotope stays on it and gets the same error.
+        assert sorted(per_limb_calls) == ["lf", "lh", "rf"]
         for c, args in {**cases, **extra}.items():
             try:
                 ref = limb_polytope(c, *args, enumerate_vertices=False)
@@ -206,3 +213,4 @@ def test_stacked_polytopes_hand_the_unusual_limbs_to_the_per_limb_path(wall_impa
                 continue
             _assert_same_polytope(got[c], ref)
     assert isinstance(got["lf"], NonFiniteInputError) and isinstance(got["rf"], FallctlError)
+    assert isinstance(got["rh"], EmptyPolytopeError)

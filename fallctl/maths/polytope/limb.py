@@ -54,6 +54,7 @@ __all__ = [
     "friction_pyramid_edges",
     "intersect",
     "limb_polytope",
+    "polytope_of_zonotope",
 ]
 
 
@@ -231,6 +232,20 @@ def limb_polytope(
         zon = zonotope_hrep_closed_form(centre, gens, limb=limb, parallel_tol=parallel_tol)
     else:
         zon = zonotope_hrep_cdd(C_c, d_c, tau_min, tau_max, limb=limb)
+    return polytope_of_zonotope(limb, zon, centre, gens, G_f, rays, mu, E_c, enumerate_vertices)
+
+
+def polytope_of_zonotope(
+    limb: str, zon, centre, gens, G_f, rays, mu: float, E_c, enumerate_vertices: bool
+) -> LimbPolytope:
+    """Eq. 13 from the torque zonotope's H-rep ``zon`` (eq. 11) and the pyramid (eq. 12).
+
+    ``centre`` (3,) and ``gens`` (3, n) [N]: the zonotope's centre and generators as
+    ``torque_zonotope`` gives them (before any merge); ``G_f``, ``rays``: the pyramid's
+    rows and unit edges (``PyramidCache.get``); the other arguments as
+    :func:`limb_polytope`'s, which this finishes (and ``polytope.limb_batch`` for its
+    stacked zonotopes). Raises EmptyPolytopeError.
+    """
     margin = float(zon.h_act.min())
     # The pyramid capped at the zonotope's largest normal force contains eq. 13.
     E_c = np.asarray(E_c, dtype=float)

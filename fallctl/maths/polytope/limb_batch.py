@@ -6,12 +6,18 @@ capped pyramid); at 4 limbs their fixed cost, not the flops, is the time.
 :func:`limb_polytopes` makes each of those calls once per stack of limbs with the same
 number of joints (the two arms, the two legs), with the operations whose stacked form
 gives the same bits as the 2-D one (``matmul`` over stacks, the same ``einsum``
-reductions), so that every polytope is :func:`limb_polytope`'s to the bit (a test checks
-it on the recorded wall fall and on random maps). It covers the planner's case, the
-closed form with the vertices deferred (``enumerate_vertices=False``): a limb outside it
-(generators to merge or of zero length, coplanar triples, a flat zonotope, the origin not
-strictly inside the zonotope, bad inputs) goes through :func:`limb_polytope` itself, which
-gives the same answer or raises the named error that it always has.
+reductions), and every limb is finished by the per-limb code itself
+(:func:`~fallctl.maths.polytope.limb.polytope_of_zonotope`: the capped pyramid, the
+screen, the vertices when the origin is not strictly inside the zonotope), so that every
+polytope is :func:`limb_polytope`'s to the bit (a test checks it at the wall impact and
+under random limits and surfaces). It covers the planner's case, the closed form with the
+vertices deferred (``enumerate_vertices=False``); a limb outside it (generators to merge
+or of zero length, coplanar triples, a flat zonotope, bad inputs) goes through
+:func:`limb_polytope`, which gives the same answer or raises the named error that it
+always has. On the recorded wall fall the polytope stage (force maps and polytopes of
+all contacting limbs) took 0.77 ms median against 1.02 ms limb by limb, and 0.88 against
+1.12 ms with only the force maps stacked (``benchmarks/bench_polytope_stage.py``, two
+runs on a loaded 2-core machine).
 """
 
 from __future__ import annotations
@@ -20,14 +26,13 @@ import numpy as np
 
 from fallctl.errors import FallctlError
 from fallctl.maths.polytope.friction import PyramidCache
-from fallctl.maths.polytope.intersection import screened_rows
 from fallctl.maths.polytope.limb import (
     _PYRAMIDS,
     LimbPolytope,
-    _VertexInputs,
     limb_polytope,
+    polytope_of_zonotope,
 )
-from fallctl.maths.polytope.vertices import VERTEX_TOL, cross_rows, strict_upper
+from fallctl.maths.polytope.vertices import cross_rows, strict_upper
 from fallctl.maths.polytope.zonotope import (
     DEGENERATE_TOL,
     PARALLEL_TOL,
@@ -86,8 +91,8 @@ def limb_polytopes(
     return {limb: out[limb] for limb in requests}
 
 
-def _stacked(limbs, args, parallel_tol, pyramids) -> dict[str, LimbPolytope]:
-    """The polytopes of the limbs (equal n) that stay on the fast path; the others absent."""
+def _stacked(limbs, args, parallel_tol, pyramids) -> dict:
+    """Polytope or error of each limb (equal n) on the fast path; the others absent."""
     try:
         C = np.array([a[0] for a in args], dtype=float)  # (L, 3, n)
         d = np.array([a[1] for a in args], dtype=float).reshape(len(args), 3)
@@ -135,55 +140,19 @@ def _stacked(limbs, args, parallel_tol, pyramids) -> dict[str, LimbPolytope]:
     for k, limb in enumerate(limbs):
         if not plain[k]:
             continue
+        mu = args[k][4]
+        if np.ndim(mu) != 0 or not mu > 0.0:  # the per-limb path names the error
+            continue
         try:
-            poly = _screened(
-                limb, args[k][4], E[k], centre[k], gens[k], G_act[k], h_act[k], pyramids
-            )
-        except FallctlError:  # e.g. a bad friction coefficient: the per-limb path names it
-            poly = None
-        if poly is not None:
-            out[limb] = poly
+            out[limb] = _finished(limb, mu, E[k], centre[k], gens[k], G_act[k], h_act[k], pyramids)
+        except FallctlError as exc:  # what limb_polytope raises on the same rows
+            out[limb] = exc
     return out
 
 
-def _screened(limb, mu, E_c, centre, gens, G_act, h_act, pyramids) -> LimbPolytope | None:
-    """limb_polytope's last steps on one limb's zonotope rows; None off the fast path."""
-    if not np.ndim(mu) == 0 or not mu > 0.0:
-        return None
-    G_f, rays = pyramids.get(mu, E_c, limb=limb)
-    margin = float(h_act.min())
-    normal = E_c[:, 2]
-    cap = float(normal @ centre + np.abs(normal @ gens).sum())
-    # The origin strictly inside the zonotope (then eq. 13 is full-dimensional), a pyramid
-    # capped above zero: else the per-limb path enumerates or raises.
-    if cap <= 0.0 or not margin > VERTEX_TOL * float(np.abs(h_act).max()):
-        return None
-    outer = np.concatenate((np.zeros((1, 3)), rays * (cap * np.sqrt(1.0 + 2.0 * mu * mu))))
-    G, h, scale = screened_rows(G_act, h_act, G_f, np.zeros(4), outer, VERTEX_TOL)
+def _finished(limb, mu, E_c, centre, gens, G_act, h_act, pyramids) -> LimbPolytope:
+    """limb_polytope's last steps (``polytope_of_zonotope``) on one limb's stacked rows."""
     n = gens.shape[1]
-    zon = ZonotopeHrep(
-        G_act=G_act,
-        h_act=h_act,
-        method="closed_form",
-        fallback_reason=None,
-        n_generators=n,
-        n_merged=0,
-        centre=centre,
-        generators=gens,
-    )
-    return LimbPolytope(
-        limb=limb,
-        G_c=G,
-        h_c=h * scale,
-        G_act=G_act,
-        h_act=h_act,
-        G_f=G_f,
-        method="closed_form",
-        fallback_reason=None,
-        n_generators=n,
-        n_merged=0,
-        origin_in_zonotope=True,
-        origin_margin_N=margin,
-        rows_screened=True,
-        _deferred=_VertexInputs(zon, rays, normal, cap, float(mu), outer),
-    )
+    zon = ZonotopeHrep(G_act, h_act, "closed_form", None, n, 0, centre, gens)
+    G_f, rays = pyramids.get(mu, E_c, limb=limb)
+    return polytope_of_zonotope(limb, zon, centre, gens, G_f, rays, mu, E_c, False)
