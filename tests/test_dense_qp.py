@@ -180,24 +180,6 @@ def test_least_distance_form_reaches_the_same_optimum_with_the_same_duals(seed):
     np.testing.assert_allclose(started.x, given.x, atol=1e-9)
 
 
-@pytest.mark.parametrize("first_used", [0, 7, 19, 20])
-def test_least_distance_rows_skip_the_unused_leading_columns_exactly(first_used):
-    """Rows on the last variables only (the whole-body QP's gain rows): M's row block is
-    A R^-1 computed densely (R^-1 upper triangular: columns before A's first used one are
-    zero), and DAQP on the form reaches the optimum of the QP as given. 20: no row used."""
-    prog, x, (Q, b, A, E) = random_program(3, n=20, m=30, n_eq=2)
-    m = program_matrices(prog)
-    A = m.A.copy()
-    A[:, :first_used] = 0.0
-    m = dataclasses.replace(m, A=A, lower=np.full(len(A), -np.inf), upper=np.abs(m.upper) + 1)
-    ldp = LeastDistanceForm.of(m)
-    np.testing.assert_allclose(ldp.M[20:], A @ ldp.R_inv, rtol=0, atol=1e-12)
-    assert np.all(ldp.M[20:, :first_used] == 0.0)
-    given, form = daqp_solve(m), daqp_solve(m, least_distance=True)
-    assert given.success and form.success
-    np.testing.assert_allclose(form.x, given.x, atol=1e-9)
-
-
 def test_least_distance_form_of_a_singular_hessian_is_none_and_the_qp_is_solved_as_given():
     prog, x, _ = random_program(0, n=6, m=4, n_eq=1)
     m = program_matrices(prog)

@@ -206,8 +206,9 @@ class LeastDistanceForm:
     median against 0.76-0.82. DAQP's simple bounds become general rows, so its duals
     keep their order (box, then rows) and a working set carries over between the two
     forms. Later on the same ticks (``bench_wbqp.py --before``, three alternating runs):
-    the Fortran-ordered LAPACK calls (Q.T is Q), A R^-1 over A's used columns only and
-    None for H = I, f = 0 took the adaptive solve from 0.33-0.38 to 0.29-0.35 ms median.
+    the Cholesky factor of Q.T (Q's Fortran-ordered view: no copy) and None for H = I,
+    f = 0 took the adaptive solve from 0.33-0.38 to 0.29-0.35 ms median (with A R^-1 on
+    A's used columns too, since dropped: it changed roundings).
     """
 
     R_inv: np.ndarray
@@ -230,17 +231,9 @@ class LeastDistanceForm:
         M = np.empty((n + m.A.shape[0], n))
         M[:n] = R_inv
         if len(m.A):
-            # R^-1 is upper triangular: columns of A R^-1 before A's first nonzero column
-            # j0 are zero, and the rest is A[:, j0:] R^-1[j0:, j0:] (the whole-body QP's
-            # rows are on its last variables, the gains: 0.95 of 2.2 Mflop).
-            used = np.flatnonzero(m.A.any(axis=0))
-            j0 = int(used[0]) if len(used) else n
-            M[n:, :j0] = 0.0
-            if j0 < n:
-                # (A R^-1)^T = R^-T A^T, on A^T's Fortran view: no copy in or out.
-                M[n:, j0:] = blas.dtrmm(
-                    1.0, R_inv[j0:, j0:], m.A[:, j0:].T, side=0, trans_a=1, lower=0
-                ).T
+            # A R^-1 over all columns: the same product on A's used columns alone (the
+            # gains') gave other roundings, and falls 1e-11 apart.
+            M[n:] = blas.dtrmm(1.0, R_inv, m.A, side=1, lower=0)  # A R^-1, triangular
         return cls(R_inv, v, M, M @ v)
 
     def x_of(self, u) -> np.ndarray:

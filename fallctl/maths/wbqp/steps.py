@@ -211,7 +211,7 @@ def add_regularisation(Q, layout: VariableLayout, tau_of_x, tau_max, w, scaling,
     # lambda's columns of tau_of_x are zero: the product over the other columns only.
     torques = slice(layout.n_lambda, layout.nx)
     tau_normalised = tau_of_x[:, torques] / tau_max[:, None]
-    Q[torques, torques] += (2 * w_tau) * (tau_normalised.T @ tau_normalised)
+    Q[torques, torques] += 2 * w_tau * tau_normalised.T @ tau_normalised
     diagonal = np.einsum("ii->i", Q)  # a writable view: no fancy (i, i) indexing
     if scaling is not None:
         gains = slice(layout.n_lambda + len(layout.torque_joints), layout.nx - layout.n_offset)
