@@ -210,20 +210,15 @@ class ReducedModelPlanner:
             if isinstance(fmap, FallctlError):
                 step.limb_errors[limb] = str(fmap)
         maps = {c: f for c, f in fmaps.items() if not isinstance(f, FallctlError)}
-        if self.config.polytope_method == "closed_form" and self.config.fdqp_form != "vertex":
-            # Rows only, vertices deferred: the limbs stacked (polytope.limb_batch), each
-            # polytope limb_polytope's to the bit; the polytope stage went from 0.92 to
-            # 0.80 ms median on the recorded wall fall (bench_planner.py, same host).
-            polys = limb_polytopes(
-                {c: self._polytope_args(f, c, surfaces[c], mu) for c, f in maps.items()}
-            )
-        else:
-            polys = {}
-            for limb, fmap in maps.items():
-                try:
-                    polys[limb] = self._polytope(fmap, limb, surfaces[limb], mu)
-                except FallctlError as exc:
-                    polys[limb] = exc
+        # The H-form FDQP and the LMPCs read rows only (vertices on demand): with the
+        # closed form the limbs are stacked (polytope.limb_batch), each polytope
+        # limb_polytope's to the bit; the polytope stage went from 0.92 to 0.80 ms median
+        # on the recorded wall fall (bench_planner.py, same host).
+        polys = limb_polytopes(
+            {c: self._polytope_args(f, c, surfaces[c], mu) for c, f in maps.items()},
+            method=self.config.polytope_method,
+            enumerate_vertices=self.config.fdqp_form == "vertex",
+        )
         for limb, poly in polys.items():
             if isinstance(poly, FallctlError):
                 step.limb_errors[limb] = str(poly)

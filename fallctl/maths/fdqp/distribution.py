@@ -283,7 +283,7 @@ class ForceDistributionQP:
                 program.prog,
                 fallback,
                 fallback_options,
-                write=getattr(program, "write_program", None),  # the H-form writes on demand
+                write=program.write_program,
                 **settings,
             )
         before = program.daqp.n_fallbacks

@@ -166,6 +166,14 @@ class VertexProgram:
             hard,
         )
 
+    def write_program(self) -> MathematicalProgram:
+        """The MathematicalProgram, already written by :meth:`update`.
+
+        The vertex form writes it eagerly; the H-form's ``HrepProgram.write_program``
+        defers to the first reader.
+        """
+        return self.prog
+
     @property
     def k_index(self) -> int:
         """Index of k in x."""

@@ -46,16 +46,21 @@ __all__ = ["limb_polytopes"]
 def limb_polytopes(
     requests: dict,
     *,
+    method: str = "closed_form",
+    enumerate_vertices: bool = False,
     parallel_tol: float = PARALLEL_TOL,
     pyramids: PyramidCache | None = None,
 ) -> dict[str, LimbPolytope | FallctlError]:
-    """Eq. 10-13 of every limb in ``requests``, screened rows, vertices deferred.
+    """Eq. 10-13 of every limb in ``requests``: :func:`limb_polytope` for each, stacked.
 
     Parameters
     ----------
     requests : dict
         limb -> (C_c (3, n) [1/m], d_c (3,) [N], tau_min (n,), tau_max (n,) [N m],
         mu [-], E_c (3, 3)), :func:`limb_polytope`'s arguments; n may differ between limbs.
+    method, enumerate_vertices : optional
+        As :func:`limb_polytope`'s; the stacked path serves the defaults (closed form,
+        vertices deferred), any other choice runs :func:`limb_polytope` limb by limb.
     parallel_tol : float, optional
         Angle [rad] for merging parallel generators.
     pyramids : PyramidCache, optional
@@ -64,30 +69,30 @@ def limb_polytopes(
     Returns
     -------
     dict
-        limb -> ``limb_polytope(..., enumerate_vertices=False)``'s polytope, or the
+        limb -> ``limb_polytope``'s polytope, or the
         :class:`~fallctl.errors.FallctlError` it raises, in the order of ``requests``.
     """
     pyramids = _PYRAMIDS if pyramids is None else pyramids
     out: dict[str, LimbPolytope | FallctlError] = {}
-    groups: dict[int, list[str]] = {}
-    for limb, (C_c, *_rest) in requests.items():
-        groups.setdefault(np.shape(C_c)[-1], []).append(limb)
-    for limbs in groups.values():
-        stacked = _stacked(limbs, [requests[c] for c in limbs], parallel_tol, pyramids)
-        for limb in limbs:
-            poly = stacked.get(limb)
-            if poly is None:  # outside the fast path: the per-limb function decides
-                try:
-                    poly = limb_polytope(
-                        limb,
-                        *requests[limb],
-                        parallel_tol=parallel_tol,
-                        pyramids=pyramids,
-                        enumerate_vertices=False,
-                    )
-                except FallctlError as exc:
-                    poly = exc
-            out[limb] = poly
+    if method == "closed_form" and not enumerate_vertices:
+        groups: dict[int, list[str]] = {}
+        for limb, (C_c, *_rest) in requests.items():
+            groups.setdefault(np.shape(C_c)[-1], []).append(limb)
+        for limbs in groups.values():
+            out.update(_stacked(limbs, [requests[c] for c in limbs], parallel_tol, pyramids))
+    for limb, args in requests.items():
+        if limb not in out:  # off the stacked path: the per-limb function decides
+            try:
+                out[limb] = limb_polytope(
+                    limb,
+                    *args,
+                    method=method,
+                    parallel_tol=parallel_tol,
+                    pyramids=pyramids,
+                    enumerate_vertices=enumerate_vertices,
+                )
+            except FallctlError as exc:
+                out[limb] = exc
     return {limb: out[limb] for limb in requests}
 
 

@@ -92,7 +92,7 @@ def interval_rows(alpha, beta, e_hat, v_hat, qdot, h: float, delta_v: float) -> 
     a_k, a_b = interval_coefficients(alpha, beta, e_hat, v_hat, qdot, h, delta_v)
     m = len(a_k) // 4
     A = np.zeros((4 * m, 2 * m))
-    rows, cols = _block_diagonal(m)
+    rows, cols = block_rows(m)
     A[rows, cols] = a_k
     A[rows, cols + m] = a_b
     return A
@@ -101,8 +101,9 @@ def interval_rows(alpha, beta, e_hat, v_hat, qdot, h: float, delta_v: float) -> 
 def interval_coefficients(alpha, beta, e_hat, v_hat, qdot, h: float, delta_v: float):
     """The k and b coefficients (4m,) each of :func:`interval_rows`' rows, in its order.
 
-    Row i of A [k; b] <= 1 is a_k[i] k_j + a_b[i] b_j, j = i mod m: the rows' only two
-    nonzero entries (each row is one joint's).
+    Row i of A [k; b] <= 1 (eq. 1's torque bound over the servo interval, module
+    docstring) is a_k[i] k_j + a_b[i] b_j, j = i mod m: the rows' only two nonzero
+    entries (each row is one joint's).
     """
     alpha, beta = np.asarray(alpha, float), np.asarray(beta, float)
     e_hat = np.asarray(e_hat, float)
@@ -115,8 +116,11 @@ def interval_coefficients(alpha, beta, e_hat, v_hat, qdot, h: float, delta_v: fl
 
 
 @functools.lru_cache(maxsize=8)
-def _block_diagonal(m: int):
-    """(rows, joints) of 4 stacked m-row blocks, row b m + j on joint j (read-only)."""
+def block_rows(m: int):
+    """(rows, joints) of :func:`interval_rows`' 4 blocks of m rows: row b m + j is joint j's.
+
+    Read-only index arrays, made once per m.
+    """
     rows = np.arange(4 * m)
     joints = np.tile(np.arange(m), 4)
     rows.flags.writeable = joints.flags.writeable = False
@@ -192,6 +196,7 @@ def fixed_gain_scale(K, B, e, qdot, tau_ff, tau_max, h: float, delta_v=0.0) -> n
 
 
 __all__ = [
+    "block_rows",
     "fixed_gain_scale",
     "interval_coefficients",
     "interval_rows",

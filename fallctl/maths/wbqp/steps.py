@@ -25,6 +25,7 @@ from scipy.linalg import lapack
 
 from fallctl.errors import WbqpInputError
 from fallctl.maths.wbqp.servo_bound import (
+    block_rows,
     interval_coefficients,
     interval_rows,
     interval_torque_bound,
@@ -292,12 +293,12 @@ def _offset_pattern(m: int):
     rows' k, b and p~ entries (p~ with the row's sign, +, -, +, - by block), then the 2m
     bound rows' k (-c) and p~ (+1, -1) entries.
     """
-    j4, r4 = np.tile(np.arange(m), 4), np.arange(4 * m)
+    r4, j4 = block_rows(m)  # the torque rows: servo_bound's own pattern
     j2, r2 = np.tile(np.arange(m), 2), 4 * m + np.arange(2 * m)
     rows = np.concatenate([r4, r4, r4, r2, r2])
     cols = np.concatenate([j4, m + j4, 2 * m + j4, j2, 2 * m + j2])
     arrays = (rows, cols, np.repeat([1.0, -1.0, 1.0, -1.0], m), np.repeat([1.0, -1.0], m))
-    for a in arrays:
+    for a in arrays:  # made by concatenation: new arrays, made read-only for the cache
         a.flags.writeable = False
     return arrays
 
