@@ -184,9 +184,12 @@ def test_row_is_flat_and_complete():
     assert row["torque_ratio_J1"] == pytest.approx(1.5)
     assert row["saturated_J1_s"] == pytest.approx(0.05)
     assert row["saturated_joints"] == 2 and row["strike_trunk"] is True
-    assert len(row) == 15 + 2 * 4 + 2 * 4 + 2 * len(JOINTS)
+    assert len(row) == 15 + 4 + 2 * 4 + 2 * 4 + 2 * len(JOINTS)
     # synthetic logs without angular_momentum: the angular columns are there, empty
     assert row["peak_angular_momentum_Nms"] is None and row["trunk_rotation_rad"] is None
+    # the support columns are there; the rest figure needs the joints' state columns
+    assert 0.0 <= row["hand_support_fraction"] <= 1.0
+    assert row["rest_joint_speed_radps"] is None
 
 
 # --- on simulated falls -------------------------------------------------------------------
@@ -244,6 +247,7 @@ def test_metrics_agree_with_summary_and_momentum_balance(pd_fall, robot_index):
 def test_every_controller_yields_every_metric(controller, robot_index):
     from fallctl.app.simulate import run_fall
     from fallctl.config import load_scenario
+    from fallctl.plant.robot_model import load_robot_plant
 
     r = run_fall(load_scenario(), controller, duration=0.8, replay=False, plots=False)
     m = compute_metrics(
@@ -252,6 +256,7 @@ def test_every_controller_yields_every_metric(controller, robot_index):
         q_index=robot_index.q_index,
         joint_names=robot_index.joint_names,
         rest_speed_mps=0.01,
+        state_v_index=load_robot_plant().num_positions() + robot_index.v_index,
     )
     row = m.as_row()
     missing = [k for k, v in row.items() if v is None and k != "time_to_rest_s"]

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fallctl.app.centroidal import AngularMetrics, angular_metrics
+from fallctl.app.support import SupportMetrics, support_metrics
 from fallctl.model.spec import LIMB_NAMES, STRIKE_GROUPS
 
 LogDict = dict[str, tuple[np.ndarray, np.ndarray]]
@@ -206,7 +207,8 @@ class FallMetrics:
     ``rest_time_s`` [s] is the absolute time it comes to rest (not a CSV column);
     ``angular`` the centroidal angular-momentum figures (:mod:`fallctl.app.centroidal`),
     four CSV columns: peak |L| after impact, and from 50 ms after it, |L| at rest [N m s],
-    trunk rotation [rad].
+    trunk rotation [rad]; ``support`` how the limbs held the robot after the impact and
+    how still it ended (:mod:`fallctl.app.support`), four CSV columns.
     ``command_start_torque_ratio``: :func:`command_start_torque_ratio` (None without a
     servo command log).
     """
@@ -225,6 +227,7 @@ class FallMetrics:
     failure: bool
     rest_time_s: float | None = None
     angular: AngularMetrics = AngularMetrics()
+    support: SupportMetrics = SupportMetrics()
     command_start_torque_ratio: float | None = None
 
     @property
@@ -262,6 +265,7 @@ class FallMetrics:
             "peak_angular_momentum_after_50ms_Nms": self.angular.late_peak_Nms,
             "final_angular_momentum_Nms": self.angular.final_Nms,
             "trunk_rotation_rad": self.angular.trunk_rotation_rad,
+            **self.support.as_row(),
         }
         row.update({f"strike_{g}": v for g, v in self.strikes.items()})
         row.update({f"strike_peak_{g}_N": v for g, v in self.strike_peak_N.items()})
@@ -286,6 +290,7 @@ def compute_metrics(
     t_impact: float | None = None,
     window_s: float = IMPULSE_WINDOW_S,
     strike_threshold_N: float = STRIKE_THRESHOLD_N,
+    state_v_index: np.ndarray | None = None,
 ) -> FallMetrics:
     """Every metric of a run from its logs.
 
@@ -312,6 +317,10 @@ def compute_metrics(
     strike_threshold_N
         Peak force [N] above which a non-limb group counts as struck (default 1 N, to
         ignore grazing contacts).
+    state_v_index
+        (n,) columns of the table's joint velocities in the logged state [q; v] (the
+        plant's nq + ``RobotIndex.v_index``), for the rest figure of
+        :mod:`fallctl.app.support`; None leaves it out.
     """
     if t_impact is None:
         t_impact = impact_time(logs)
@@ -349,6 +358,7 @@ def compute_metrics(
         failure=any(struck[g] for g in FAILURE_GROUPS),
         rest_time_s=rest,
         angular=angular_metrics(logs, t_impact, rest, window_s),
+        support=support_metrics(logs, t_impact, state_v_index=state_v_index),
         command_start_torque_ratio=(
             command_start_torque_ratio(tau, logs["servo_command"][1], tau_max)
             if "servo_command" in logs

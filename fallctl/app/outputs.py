@@ -25,6 +25,7 @@ def summarize(
     rest_speed_mps: float,
     controller: str,
     scenario: str,
+    state_v_index: np.ndarray | None = None,
 ) -> dict:
     """The run's summary figures (see ``summary.json`` in the README).
 
@@ -34,7 +35,9 @@ def summarize(
     stiffness and damping per joint those of the servo command
     (:func:`~fallctl.app.gain_plots.applied_gain_peaks`); ``tau_max``
     [N m], ``q_index`` and ``joint_names`` are the table's, in its
-    joint order, ``rest_speed_mps`` [m/s] the scenario's rest speed.
+    joint order, ``rest_speed_mps`` [m/s] the scenario's rest speed, ``state_v_index`` the
+    joints' velocity columns in the logged state (the rest figure of
+    :mod:`fallctl.app.support`).
     """
     t, wall = logs["wall_touch"]
     _, touch = logs["limb_touch"]
@@ -44,6 +47,7 @@ def summarize(
         q_index=q_index,
         joint_names=joint_names,
         rest_speed_mps=rest_speed_mps,
+        state_v_index=state_v_index,
     )
     hands = [LIMB_NAMES.index("lh"), LIMB_NAMES.index("rh")]
     feet = [LIMB_NAMES.index("lf"), LIMB_NAMES.index("rf")]
@@ -70,6 +74,7 @@ def summarize(
         "final_angular_momentum_Nms": m.angular.final_Nms,
         "final_angular_momentum": m.angular.final,
         "trunk_rotation_rad": m.angular.trunk_rotation_rad,
+        **m.support.as_row(),
         **applied_gain_peaks(logs, joint_names),
     }
 

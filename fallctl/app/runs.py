@@ -16,9 +16,11 @@ from fallctl.config import Scenario
 
 @lru_cache(maxsize=4)
 def _robot_index(robot: str = ""):
+    """(RobotIndex, the plant's nq) of a robot file."""
     from fallctl.plant.robot_model import load_robot_plant, make_robot_index
 
-    return make_robot_index(load_robot_plant(robot=robot or None), robot or None)
+    plant = load_robot_plant(robot=robot or None)
+    return make_robot_index(plant, robot or None), plant.num_positions()
 
 
 def fall_row(
@@ -59,13 +61,14 @@ def fall_row(
         plots=plots and out_dir is not None,
         progress=False,
     )
-    robot = _robot_index(scenario.robot)
+    robot, nq = _robot_index(scenario.robot)
     metrics = compute_metrics(
         result.logs,
         tau_max=robot.tau_max,
         q_index=robot.q_index,
         joint_names=robot.joint_names,
         rest_speed_mps=scenario.rest_speed_mps,
+        state_v_index=nq + robot.v_index,
     )
     s = result.summary
     error = s.get("error")

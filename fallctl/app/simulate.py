@@ -183,6 +183,7 @@ def run_fall(
         rest_speed_mps=scenario.rest_speed_mps,
         controller=controller,
         scenario=scenario.name,
+        state_v_index=plant.num_positions() + robot.v_index,
     )
     summary.update(
         {

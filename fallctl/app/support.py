@@ -1,0 +1,143 @@
+"""How the limbs held the robot after the impact, and how still it ended, from its logs.
+
+The paper's fall has its four limbs on the environment from the impact on; the falls
+fallctl fails on do not. On the 200 randomised falls of campaigns/wall_mc.yaml
+(adaptive-mpc) the 16 trunk strikes all come from pushes of 47-81 N s aimed 8-15 deg off
+the wall's normal. Re-run with their logs, against the 12 falls with such a push (over
+55 N s, over 8 deg) that held, over the first second after the impact:
+
+- both feet down (``double_foot_fraction``): 0-0.56 of the time in the 16 (median 0.04:
+  the robot lands on the foot on the side of its sideways velocity and keeps the other
+  in the air), 0.52-0.87 in the 12 (median 0.82);
+- a hand on a surface (``hand_support_fraction``): 0.23-0.94 (median 0.59) against
+  0.90-1.00 (median 0.97); the longest stretch without one (``longest_handless_s``)
+  0.015-0.69 s (median 0.19) against 0-0.10 s (median 0.03).
+
+A hand on the wall 90 % of that second and both feet down half of it holds for all 12
+and for none of the 16. These columns put the figures in every run's row, so that a
+campaign tells a collapse of support from a plan the limbs could not follow.
+
+``rest_joint_speed_radps`` is the largest joint speed over the log's last
+``REST_WINDOW_S``: how still the rest is. Under the stiff PD (``pd``) the paper's fall
+rests still (1e-5 rad/s); under adaptive-mpc it keeps a vibration in time with the 5 ms
+tick, the wrists at up to 0.05 rad/s and the hands' forces changing by 1.3-2.2 N a step,
+which costs the plant's step (SAP, contact queries) about 1.6 times pd's at rest. The
+hands' mean |f_t| / f_n is 0.60-0.66 there (0.70 = mu at its peaks), but halving the
+QP's friction coefficient in REST (hands at 0.35-0.43), holding the servo command while
+the state stays within the servo bound's band, or the tick's posture as the servo
+reference each left it; a 5 ms event added to pd's diagram left pd still. Its cause is
+open.
+
+Pure functions of logged arrays, like :mod:`fallctl.app.metrics`; the window after the
+impact and the rest window are module constants.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from fallctl.model.spec import FEET, HANDS, LIMB_NAMES
+
+_HAND_COLUMNS = [LIMB_NAMES.index(c) for c in HANDS]
+_FOOT_COLUMNS = [LIMB_NAMES.index(c) for c in FEET]
+SUPPORT_WINDOW_S = (0.0, 1.0)  # [s] after the impact: the figures' window
+REST_WINDOW_S = 0.5  # [s] the last of the log, for the rest figures
+
+
+@dataclass(frozen=True)
+class SupportMetrics:
+    """Support and rest figures of one run; None where undefined (no impact, no log).
+
+    ``hand_support_fraction`` [1]: the share of the plant steps in the window after the
+    impact (``SUPPORT_WINDOW_S``) with a hand touching a surface;
+    ``double_foot_fraction`` [1]: the share with both feet touching;
+    ``longest_handless_s`` [s]: the longest stretch of that window with no hand touching;
+    ``rest_joint_speed_radps`` [rad/s]: the largest |qdot| over the joints in the log's
+    last ``REST_WINDOW_S`` (the robot's stillness at rest, or at the end).
+    """
+
+    hand_support_fraction: float | None = None
+    double_foot_fraction: float | None = None
+    longest_handless_s: float | None = None
+    rest_joint_speed_radps: float | None = None
+
+    def as_row(self) -> dict:
+        """The CSV columns."""
+        return {
+            "hand_support_fraction": self.hand_support_fraction,
+            "double_foot_fraction": self.double_foot_fraction,
+            "longest_handless_s": self.longest_handless_s,
+            "rest_joint_speed_radps": self.rest_joint_speed_radps,
+        }
+
+
+def longest_run(t: np.ndarray, mask: np.ndarray) -> float:
+    """The longest time [s] ``mask`` holds without a break, each sample counting its step.
+
+    ``t`` (N,) sample times [s] at a uniform step, ``mask`` (N,) booleans.
+    """
+    mask = np.asarray(mask, bool)
+    if mask.size == 0 or not mask.any():
+        return 0.0
+    dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
+    edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    return float((ends - starts).max() * dt)
+
+
+def friction_ratio(forces: np.ndarray, normal: np.ndarray) -> np.ndarray:
+    """|f_t| / f_n of each force (N, 3) [N] on a surface of unit ``normal`` (toward the robot).
+
+    NaN where f_n <= 0 (no push on the surface).
+    """
+    forces = np.asarray(forces, float)
+    n = np.asarray(normal, float) / np.linalg.norm(normal)
+    f_n = forces @ n
+    f_t = np.linalg.norm(forces - np.outer(f_n, n), axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(f_n > 0.0, f_t / f_n, np.nan)
+
+
+def support_metrics(
+    logs: dict,
+    t_impact: float | None,
+    *,
+    state_v_index=None,
+) -> SupportMetrics:
+    """The figures of :class:`SupportMetrics` from a run's logs.
+
+    ``logs``: ``{name: (t, samples)}`` with limb_touch (and state for the rest figure);
+    ``state_v_index``: the joints' velocity columns in the logged state [q; v] (None: no
+    rest figure).
+    """
+    t, touch = logs["limb_touch"]
+    t, touch = np.asarray(t), np.asarray(touch) > 0.5
+    out = {}
+    if t_impact is not None and len(t):
+        lo, hi = SUPPORT_WINDOW_S
+        w = (t > t_impact + lo) & (t <= t_impact + hi)
+        if w.any():
+            hands = touch[w][:, _HAND_COLUMNS].any(axis=1)
+            feet = touch[w][:, _FOOT_COLUMNS].all(axis=1)
+            out["hand_support_fraction"] = float(hands.mean())
+            out["double_foot_fraction"] = float(feet.mean())
+            out["longest_handless_s"] = longest_run(t[w], ~hands)
+    if state_v_index is not None and "state" in logs:
+        t_x, x = logs["state"]
+        t_x, x = np.asarray(t_x), np.asarray(x)
+        if len(t_x):
+            last = t_x >= t_x[-1] - REST_WINDOW_S + 1e-9
+            out["rest_joint_speed_radps"] = float(np.abs(x[last][:, state_v_index]).max())
+    return SupportMetrics(**out)
+
+
+__all__ = [
+    "REST_WINDOW_S",
+    "SUPPORT_WINDOW_S",
+    "SupportMetrics",
+    "friction_ratio",
+    "longest_run",
+    "support_metrics",
+]
