@@ -61,6 +61,9 @@ COLUMNS = (
         True,
     ),
     ("trunk rotation [rad]", lambda r: r.get("trunk_rotation_rad"), "{:.3f}", True),
+    ("hand support 1 s [1]", lambda r: r.get("hand_support_fraction"), "{:.2f}", None),
+    ("both feet 1 s [1]", lambda r: r.get("double_foot_fraction"), "{:.2f}", None),
+    ("rest joint speed [rad/s]", lambda r: r.get("rest_joint_speed_radps"), "{:.3f}", True),
 )
 
 METRIC_DEFINITIONS = (
@@ -84,6 +87,10 @@ METRIC_DEFINITIONS = (
     "the momentum the fall brings (about 10 N m s on the wall fall for every controller).",
     "**trunk rotation**: max over t >= t_impact of the torso's rotation angle from its "
     "orientation at impact [rad].",
+    "**hand support 1 s** / **both feet 1 s**: the share of the first second after the "
+    "impact with a hand on a surface / both feet down (a collapse of support shows there).",
+    "**rest joint speed**: the largest joint speed over the last 0.5 s of the run [rad/s]: "
+    "how still the rest is.",
     "**strikes**: non-limb body groups (arm, leg, trunk, head) that touched the wall or the "
     "ground with more than 1 N; **failure**: a trunk or head strike.",
     "**bold**: the lowest value of the scenario among its runs. Lower is not always "

@@ -2,31 +2,37 @@
 
 The paper's fall has its four limbs on the environment from the impact on; the falls
 fallctl fails on do not. On the 200 randomised falls of campaigns/wall_mc.yaml
-(adaptive-mpc) the 16 trunk strikes all come from pushes of 47-81 N s aimed 8-15 deg off
-the wall's normal. Re-run with their logs, against the 12 falls with such a push (over
-55 N s, over 8 deg) that held, over the first second after the impact:
+(adaptive-mpc; pushes of 47-81 N s aimed 8-15 deg off the wall's normal in all 16 trunk
+strikes), over the first second after the impact:
 
 - both feet down (``double_foot_fraction``): 0-0.56 of the time in the 16 (median 0.04:
   the robot lands on the foot on the side of its sideways velocity and keeps the other
-  in the air), 0.52-0.87 in the 12 (median 0.82);
+  in the air), median 0.96 in the 184 that rest without a strike (5th percentile 0.73,
+  one at 0.35);
 - a hand on a surface (``hand_support_fraction``): 0.23-0.94 (median 0.59) against
-  0.90-1.00 (median 0.97); the longest stretch without one (``longest_handless_s``)
-  0.015-0.69 s (median 0.19) against 0-0.10 s (median 0.03).
+  0.79-1.00 (median 0.97); the longest stretch without one (``longest_handless_s``)
+  0.015-0.69 s (median 0.19) in the 16.
 
-A hand on the wall 90 % of that second and both feet down half of it holds for all 12
-and for none of the 16. These columns put the figures in every run's row, so that a
-campaign tells a collapse of support from a plan the limbs could not follow.
+A hand on the wall 90 % of that second and both feet down half of it holds for 165 of
+the 184 and for none of the 16. These columns put the figures in every run's row, so
+that a campaign tells a collapse of support from a plan the limbs could not follow.
 
 ``rest_joint_speed_radps`` is the largest joint speed over the log's last
 ``REST_WINDOW_S``: how still the rest is. Under the stiff PD (``pd``) the paper's fall
 rests still (1e-5 rad/s); under adaptive-mpc it keeps a vibration in time with the 5 ms
 tick, the wrists at up to 0.05 rad/s and the hands' forces changing by 1.3-2.2 N a step,
-which costs the plant's step (SAP, contact queries) about 1.6 times pd's at rest. The
-hands' mean |f_t| / f_n is 0.60-0.66 there (0.70 = mu at its peaks), but halving the
-QP's friction coefficient in REST (hands at 0.35-0.43), holding the servo command while
-the state stays within the servo bound's band, or the tick's posture as the servo
-reference each left it; a 5 ms event added to pd's diagram left pd still. Its cause is
-open.
+which costs the plant's step (SAP, contact queries) about 1.6 times pd's at rest. What
+starts it on that fall is the sticking task's velocity damping in TRACK
+(``wbqp.contact_damping``, k_v = 20 1/s, a velocity feedback held for 5 ms): with k_v
+<= 5 the rest is still and the peak commanded torque 0.54 tau_max instead of 0.90 (10
+and 15 still vibrate); k_v 5 in REST alone leaves the vibration, and k_v 20 in REST
+after a TRACK at 5 leaves the rest still, so once started it sustains itself (halving the
+QP's friction coefficient in REST or holding the servo command did not still it either).
+k_v 5 is not the default: on the 200 falls of campaigns/wall_mc.yaml it rests without a
+strike in 178 against 184 (3 gained, 9 lost), at rest at all in 194 against 199, median
+time to rest 0.90 against 0.73 s, and only 21 % of its resting falls end still (below
+1e-3 rad/s; median 0.07 rad/s): the vibration has other sources on other falls. With
+the default, 30 % of the 184 end still, median 0.054 rad/s, 90th percentile 0.10.
 
 Pure functions of logged arrays, like :mod:`fallctl.app.metrics`; the window after the
 impact and the rest window are module constants.
