@@ -14,7 +14,9 @@ strikes), over the first second after the impact:
   0.015-0.69 s (median 0.19) in the 16.
 
 A hand on the wall 90 % of that second and both feet down half of it holds for 165 of
-the 184 and for none of the 16. These columns put the figures in every run's row, so
+the 184 and for none of the 16; on the Unitree G1's 200 falls (campaigns/g1_wall_mc.yaml)
+for all 152 rests and 6 of the 48 failures (both feet down a median 0.28 of the second in
+those). These columns put the figures in every run's row, so
 that a campaign tells a collapse of support from a plan the limbs could not follow.
 
 ``rest_joint_speed_radps`` is the largest joint speed over the log's last
