@@ -92,7 +92,7 @@ def longest_run(t: np.ndarray, mask: np.ndarray) -> float:
     dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
     edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
     starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
-    return float((ends - starts).max() * dt)
+    return round(float((ends - starts).max() * dt), 9)  # to the ns: no 0.09000000000000008
 
 
 def friction_ratio(forces: np.ndarray, normal: np.ndarray) -> np.ndarray:
