@@ -10,8 +10,10 @@ from fallctl.app.support import (
     longest_run,
     support_metrics,
 )
+from fallctl.config import load_scenario
 from fallctl.model.spec import LIMB_NAMES
 from fallctl.plant.robot_model import load_robot_plant, make_robot_index
+from fallctl.plant.scene import wall_surface
 
 DT = 1e-3
 
@@ -36,7 +38,7 @@ def test_longest_run_counts_each_sample_its_step():
 def test_support_fractions_count_the_window_after_the_impact_only():
     n, t_i = 3000, 0.5
     t = DT * np.arange(n)
-    after = (t > t_i) & (t <= t_i + SUPPORT_WINDOW_S[1])
+    after = (t > t_i) & (t <= t_i + SUPPORT_WINDOW_S)
     # the left hand on from the impact for 0.3 s, then off 0.2 s, then the right hand on;
     # one foot down throughout, the other from 0.4 s after the impact.
     lh = (t > t_i) & (t <= t_i + 0.3)
@@ -79,7 +81,7 @@ def test_the_paper_fall_under_pd_agrees_with_its_wall_contacts_and_coulomb(pd_fa
     m = support_metrics(logs, t_i, state_v_index=plant.num_positions() + robot.v_index)
     assert m.double_foot_fraction == 1.0
     t_w, on_wall = logs["wall_touch"]
-    window = (t_w > t_i) & (t_w <= t_i + SUPPORT_WINDOW_S[1])
+    window = (t_w > t_i) & (t_w <= t_i + SUPPORT_WINDOW_S)
     hands = [LIMB_NAMES.index("lh"), LIMB_NAMES.index("rh")]
     assert m.hand_support_fraction == (on_wall[window][:, hands] > 0.5).any(axis=1).mean()
     assert 0.0 < m.hand_support_fraction < 1.0  # the stiff PD bounces off the wall
@@ -92,9 +94,6 @@ def test_the_paper_fall_under_pd_agrees_with_its_wall_contacts_and_coulomb(pd_fa
     nq = plant.num_positions()
     speeds = [np.abs(robot.joint_velocities(x[k, nq:])).max() for k in last]
     assert m.rest_joint_speed_radps == max(speeds)
-
-    from fallctl.config import load_scenario
-    from fallctl.plant.scene import wall_surface
 
     wall = wall_surface(load_scenario())
     _, f = logs["limb_forces"]

@@ -42,7 +42,7 @@ impact and the rest window are module constants.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
 import numpy as np
 
@@ -50,7 +50,7 @@ from fallctl.model.spec import FEET, HANDS, LIMB_NAMES
 
 _HAND_COLUMNS = [LIMB_NAMES.index(c) for c in HANDS]
 _FOOT_COLUMNS = [LIMB_NAMES.index(c) for c in FEET]
-SUPPORT_WINDOW_S = (0.0, 1.0)  # [s] after the impact: the figures' window
+SUPPORT_WINDOW_S = 1.0  # [s] after the impact: the support figures' window
 REST_WINDOW_S = 0.5  # [s] the last of the log, for the rest figures
 
 
@@ -72,13 +72,8 @@ class SupportMetrics:
     rest_joint_speed_radps: float | None = None
 
     def as_row(self) -> dict:
-        """The CSV columns."""
-        return {
-            "hand_support_fraction": self.hand_support_fraction,
-            "double_foot_fraction": self.double_foot_fraction,
-            "longest_handless_s": self.longest_handless_s,
-            "rest_joint_speed_radps": self.rest_joint_speed_radps,
-        }
+        """The CSV columns: one per field, by its name."""
+        return asdict(self)
 
 
 def longest_run(t: np.ndarray, mask: np.ndarray) -> float:
@@ -124,8 +119,7 @@ def support_metrics(
     t, touch = np.asarray(t), np.asarray(touch) > 0.5
     out = {}
     if t_impact is not None and len(t):
-        lo, hi = SUPPORT_WINDOW_S
-        w = (t > t_impact + lo) & (t <= t_impact + hi)
+        w = (t > t_impact) & (t <= t_impact + SUPPORT_WINDOW_S)
         if w.any():
             hands = touch[w][:, _HAND_COLUMNS].any(axis=1)
             feet = touch[w][:, _FOOT_COLUMNS].all(axis=1)
