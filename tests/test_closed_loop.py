@@ -154,6 +154,13 @@ def test_summary_reports_the_controller_figures(mpc_fall):
     # implies late by the wall clock.
     assert 0 < s["qp_tick_cpu_time_max_ms"] <= s["qp_tick_time_max_ms"] + 0.05
     assert s["qp_ticks_over_period_cpu"] <= over
+    # The ticks' and steps' total is a part of the run: more than its longest tick and
+    # than the median tick times the solves, less than the run's own wall time.
+    for stem, count in (("qp_tick", s["qp_solves"]), ("planner_step", s["planner_steps"])):
+        total = s[f"{stem}_time_total_s"]
+        assert 1e-3 * s[f"{stem}_time_max_ms"] <= total < s["wall_time_s"]
+        assert total >= 0.5 * (count - 1) * 1e-3 * s[f"{stem}_time_p50_ms"]
+    assert s["qp_tick_time_total_s"] + s["planner_step_time_total_s"] < s["wall_time_s"]
     compliant = [j.name for j in ROBOT.joints if j.group in LIMB_NAMES]
     assert set(s["peak_stiffness_Nm_per_rad"]) == set(compliant)
     assert max(s["peak_damping_Nms_per_rad"].values()) > 0

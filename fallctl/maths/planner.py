@@ -384,20 +384,22 @@ def sideways_speed(sdot0, normal) -> float | None:
 
 
 def period_stats(stem: str, times_s, period_s: float, cpu_times_s=None) -> dict:
-    """Median, p99 and max [ms] of a periodic step's wall times, and the steps over the period.
+    """Median, p99, max [ms] and sum [s] of a periodic step's wall times; the steps over the period.
 
-    Keys ``{stem}_time_p50_ms``, ``_p99_ms``, ``_max_ms`` and ``{stem}s_over_period``
-    (``stem``: "planner_step", "qp_tick"). With ``cpu_times_s`` (the same steps' CPU time,
-    the stepping thread's) also ``{stem}_cpu_time_p99_ms``, ``_max_ms`` and
-    ``{stem}s_over_period_cpu``: a step over the period by the wall clock but not by the
-    CPU clock waited for a core (another process), it was not slow. ``times_s`` must not
-    be empty.
+    Keys ``{stem}_time_p50_ms``, ``_p99_ms``, ``_max_ms``, ``{stem}_time_total_s`` (the
+    run's wall time in these steps: what they cost a simulated fall) and
+    ``{stem}s_over_period`` (``stem``: "planner_step", "qp_tick"). With ``cpu_times_s``
+    (the same steps' CPU time, the stepping thread's) also ``{stem}_cpu_time_p99_ms``,
+    ``_max_ms`` and ``{stem}s_over_period_cpu``: a step over the period by the wall clock
+    but not by the CPU clock waited for a core (another process), it was not slow.
+    ``times_s`` must not be empty.
     """
     times = np.asarray(times_s, dtype=float)
     out = {
         f"{stem}_time_p50_ms": float(np.median(times) * 1e3),
         f"{stem}_time_p99_ms": float(np.percentile(times, 99) * 1e3),
         f"{stem}_time_max_ms": float(times.max() * 1e3),
+        f"{stem}_time_total_s": float(times.sum()),
         f"{stem}s_over_period": int(np.count_nonzero(times > period_s)),
     }
     if cpu_times_s is not None and len(cpu_times_s) == times.size:
