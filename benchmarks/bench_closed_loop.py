@@ -6,7 +6,12 @@ Run: ``python benchmarks/bench_closed_loop.py [--controllers pd adaptive-mpc] [-
 Times ``run_fall`` without outputs (no replay, no plots), each run in its own process,
 and prints simulated time / wall time per controller (median over the repeats; target
 for adaptive-mpc: at least 1, and at least 0.6 of pd's in the same run), then the same
-runs' simulated time / process CPU time, steadier when other processes share the cores. With
+runs' simulated time / process CPU time, steadier when other processes share the cores,
+then where the adaptive controllers' wall time goes: the whole-body QP's ticks and the
+planning steps (their own timers, ``qp_tick_time_total_s`` and
+``planner_step_time_total_s`` of the summary) and the rest of the run (the plant, the 1 ms
+systems, Drake's events), with the ratio to pd the run would have if those ticks and steps
+cost nothing: the part of the target the controller's code can reach. With
 ``--before SRC`` (a fallctl source tree, e.g. ``git archive`` of main, with
 ``fallctl/diagrams`` linked to its ``diagrams``) the old code runs the same falls in the
 same run, alternating with the new, and the ratios are printed; not a test.
@@ -55,13 +60,34 @@ def measure(controllers, duration, repeat, trees: dict) -> tuple[dict, dict]:
     alternating run by run."""
     rtf = {name: {c: [] for c in controllers} for name in trees}
     cpu = {name: {c: [] for c in controllers} for name in trees}
+    runs = {name: {c: [] for c in controllers} for name in trees}
     for _ in range(repeat):
         for c in controllers:
             for name, src in trees.items():
                 run = one_run(c, duration, src)
                 rtf[name][c].append(duration / run["wall_s"])
                 cpu[name][c].append(duration / run["cpu_s"])
-    return rtf, cpu
+                runs[name][c].append(run)
+    return rtf, cpu, runs
+
+
+def print_budget(runs, controllers):
+    """Median wall time [s] of each adaptive controller's run, its QP ticks and planning
+    steps, the rest, and pd's real-time factor over that rest's."""
+    if "pd" not in controllers:
+        return
+    pd_wall = statistics.median(r["wall_s"] for r in runs["pd"])
+    print(f"where the time goes (wall [s], medians; pd's run {pd_wall:.2f} s)")
+    print(f"{'controller':<13}{'run':>8}{'QP ticks':>10}{'planning':>10}{'rest':>8}   free ratio")
+    for c in controllers:
+        summaries = [r["summary"] for r in runs[c]]
+        if "qp_tick_time_total_s" not in summaries[0]:
+            continue
+        wall = statistics.median(r["wall_s"] for r in runs[c])
+        ticks = statistics.median(s["qp_tick_time_total_s"] for s in summaries)
+        steps = statistics.median(s.get("planner_step_time_total_s", 0.0) for s in summaries)
+        rest = wall - ticks - steps
+        print(f"{c:<13}{wall:8.2f}{ticks:10.2f}{steps:10.2f}{rest:8.2f}   {pd_wall / rest:5.2f}")
 
 
 def print_table(title, factors, controllers, trees):
@@ -91,12 +117,13 @@ def main():
     trees = {"after": None}
     if args.before:
         trees["before"] = args.before
-    rtf, cpu = measure(args.controllers, args.duration, args.repeat, trees)
+    rtf, cpu, runs = measure(args.controllers, args.duration, args.repeat, trees)
     head = f"closed loop, {args.duration:.1f} s wall fall, median of {args.repeat} runs each"
     print_table(f"{head}: real-time factor (simulated / wall time)", rtf, args.controllers, trees)
     # On a machine shared with other runs the wall time includes waits for a core; the
     # process's CPU time does not, so it compares trees and controllers more steadily.
     print_table("same runs, simulated time / process CPU time", cpu, args.controllers, trees)
+    print_budget(runs["after"], args.controllers)
     if args.json:
         with open(args.json, "w") as f:
             json.dump({"wall": rtf, "cpu": cpu}, f)
