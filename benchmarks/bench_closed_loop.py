@@ -55,9 +55,9 @@ def one_run(controller: str, duration: float, src: str | None) -> dict:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def measure(controllers, duration, repeat, trees: dict) -> tuple[dict, dict]:
-    """{tree: {controller: [real-time factors]}} on wall and on CPU time, the trees
-    alternating run by run."""
+def measure(controllers, duration, repeat, trees: dict) -> tuple[dict, dict, dict]:
+    """{tree: {controller: [real-time factors]}} on wall and on CPU time, and the runs
+    themselves (wall and CPU time, summary), the trees alternating run by run."""
     rtf = {name: {c: [] for c in controllers} for name in trees}
     cpu = {name: {c: [] for c in controllers} for name in trees}
     runs = {name: {c: [] for c in controllers} for name in trees}
