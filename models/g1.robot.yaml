@@ -45,13 +45,14 @@ limbs:
     contact:
       # A fist pad on the end of the rubber hand (its mesh spans x 0..0.132, y -0.048..0.019,
       # z -0.043..0.063 in the hand frame): the frame's z is the hand's -x, the direction in
-      # which the wall pushes a fist that hits it. Rubber-pad stiffness, like the HRP-4 palms.
+      # which the wall pushes a fist that hits it. Rubber-pad stiffness, like the HRP-4 palms,
+      # shared by a sphere at each corner of the pad (a box's one contact point jumped
+      # between its corners at rest).
       frame_xyz_m: [0.132, -0.015, 0.01]
       frame_rpy_deg: [0.0, -90.0, 0.0]
       patch_m: [0.06, 0.05]
       stiffness: pad
-      add: pad_box
-      pad_thickness_m: 0.02
+      add: pad_corners
   rh:
     joints: [right_shoulder_pitch_joint, right_shoulder_roll_joint, right_shoulder_yaw_joint,
              right_elbow_joint, right_wrist_roll_joint, right_wrist_pitch_joint,
@@ -63,8 +64,7 @@ limbs:
       frame_rpy_deg: [0.0, -90.0, 0.0]
       patch_m: [0.06, 0.05]
       stiffness: pad
-      add: pad_box
-      pad_thickness_m: 0.02
+      add: pad_corners
 joint_groups:
   trunk: [waist_yaw_joint, waist_roll_joint, waist_pitch_joint]
 shapes:

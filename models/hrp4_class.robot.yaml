@@ -18,7 +18,7 @@ limbs:
       frame_xyz_m: [0.0, 0.0, -0.134]
       patch_m: [0.06, 0.08]
       stiffness: pad
-      geometries: [L_PALM]
+      geometries: [L_PALM_0, L_PALM_1, L_PALM_2, L_PALM_3]
   rh:
     joints: [R_SHOULDER_P, R_SHOULDER_R, R_SHOULDER_Y, R_ELBOW_P, R_WRIST_Y, R_WRIST_P, R_WRIST_R]
     end_effector: R_WRIST_R_LINK
@@ -28,7 +28,7 @@ limbs:
       frame_xyz_m: [0.0, 0.0, -0.134]
       patch_m: [0.06, 0.08]
       stiffness: pad
-      geometries: [R_PALM]
+      geometries: [R_PALM_0, R_PALM_1, R_PALM_2, R_PALM_3]
   lf:
     joints: [L_HIP_Y, L_HIP_R, L_HIP_P, L_KNEE_P, L_ANKLE_P, L_ANKLE_R]
     end_effector: L_ANKLE_R_LINK

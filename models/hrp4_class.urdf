@@ -444,10 +444,28 @@
         <color rgba="0.95 0.55 0.15 1" />
       </material>
     </visual>
-    <collision name="R_PALM">
-      <origin xyz="0 0 -0.124" rpy="0 0 0" />
+    <collision name="R_PALM_0">
+      <origin xyz="0.03 0.04 -0.129" rpy="0 0 0" />
       <geometry>
-        <box size="0.06 0.08 0.02" />
+        <sphere radius="0.005" />
+      </geometry>
+    </collision>
+    <collision name="R_PALM_1">
+      <origin xyz="0.03 -0.04 -0.129" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.005" />
+      </geometry>
+    </collision>
+    <collision name="R_PALM_2">
+      <origin xyz="-0.03 -0.04 -0.129" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.005" />
+      </geometry>
+    </collision>
+    <collision name="R_PALM_3">
+      <origin xyz="-0.03 0.04 -0.129" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.005" />
       </geometry>
     </collision>
   </link>
@@ -556,10 +574,28 @@
         <color rgba="0.95 0.55 0.15 1" />
       </material>
     </visual>
-    <collision name="L_PALM">
-      <origin xyz="0 0 -0.124" rpy="0 0 0" />
+    <collision name="L_PALM_0">
+      <origin xyz="0.03 0.04 -0.129" rpy="0 0 0" />
       <geometry>
-        <box size="0.06 0.08 0.02" />
+        <sphere radius="0.005" />
+      </geometry>
+    </collision>
+    <collision name="L_PALM_1">
+      <origin xyz="0.03 -0.04 -0.129" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.005" />
+      </geometry>
+    </collision>
+    <collision name="L_PALM_2">
+      <origin xyz="-0.03 -0.04 -0.129" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.005" />
+      </geometry>
+    </collision>
+    <collision name="L_PALM_3">
+      <origin xyz="-0.03 0.04 -0.129" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.005" />
       </geometry>
     </collision>
   </link>

@@ -129,6 +129,21 @@ def test_commanded_torques_stay_near_the_limits(mpc_fall, robot):
     assert np.all(np.abs(applied) <= robot.tau_max + 1e-9)
 
 
+def test_the_rest_is_still_and_the_palms_forces_steady(mpc_fall):
+    """At rest the joints are still and each palm's force steady from one 1 ms step to the
+    next. With one box per palm (point contact at its deepest corner) the contact point
+    jumped between two corners 56 mm apart every few steps and the wrists kept moving at
+    0.05 rad/s, the palm forces changing by 1.3-2.2 N a step."""
+    assert mpc_fall.summary["rest_joint_speed_radps"] < 1e-3
+    t, forces = mpc_fall.logs["limb_forces"]
+    rest = t > t[-1] - 0.5
+    for hand in ("lh", "rh"):
+        i = LIMB_NAMES.index(hand)
+        f = np.linalg.norm(forces[rest, 3 * i : 3 * i + 3], axis=1)
+        assert f.min() > 10.0  # leaning on the wall
+        assert np.abs(np.diff(f)).max() < 0.05
+
+
 def test_summary_reports_the_controller_figures(mpc_fall):
     s = mpc_fall.summary
     for key in (

@@ -162,7 +162,8 @@ def test_the_L_task_drives_L_rate_to_its_target():
 
 def test_adot_L_v_matches_a_finite_difference_of_A_L(pd_fall):
     """The snapshot's Adot_L v (from the bias term) against (A_L(q + h qdot) -
-    A_L(q - h qdot)) v / 2h on the plant, after impact (moving joints)."""
+    A_L(q - h qdot)) v / 2h on the plant, at the fastest joint motion of the 0.2 s after
+    the impact."""
     from fallctl.diagrams.wall_fall import MakeFallDiagram
     from fallctl.plant.dynamics import PlantDynamics
 
@@ -170,8 +171,10 @@ def test_adot_L_v_matches_a_finite_difference_of_A_L(pd_fall):
     plant = fall.scene.plant
     dynamics = PlantDynamics(plant, fall.scene.robot)
     t, x = pd_fall.logs["state"]
-    k = int(np.searchsorted(t, pd_fall.summary["impact_time_s"] + 0.05))
     n_q = plant.num_positions()
+    t_impact = pd_fall.summary["impact_time_s"]
+    window = np.flatnonzero((t > t_impact) & (t < t_impact + 0.2))
+    k = int(window[np.argmax(np.abs(x[window, n_q:]).max(axis=1))])
     q, v = x[k, :n_q], x[k, n_q:]
     snap = dynamics.snapshot(q, v)
     ctx = plant.CreateDefaultContext()

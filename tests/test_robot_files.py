@@ -50,7 +50,7 @@ def test_hrp4_robot_file_and_urdf_agree_with_the_table():
             limb.contact_geometries,
             limb.corner_geometries,
         )
-    assert r.pad_geometries == {"R_PALM", "L_PALM"}
+    assert r.pad_geometries == {f"{s}_PALM_{i}": 4 for s in "RL" for i in range(4)}
     assert not r.add_actuators and not r.frames_to_add
 
 
@@ -111,6 +111,48 @@ def test_g1_corner_spheres_touch_the_patch_plane_at_the_corners():
             s = spheres[name]
             lowest = np.asarray(s.xyz) - [0.0, 0.0, s.size[0]]
             np.testing.assert_allclose(lowest, np.asarray(limb.p_BE) + corner, atol=1e-12)
+
+
+def test_pads_touch_through_their_corners_and_share_the_pad_stiffness():
+    """Both robots' hands: a sphere touching the patch plane at each patch corner (in the
+    contact frame, however it is turned), one contact for the controller (no corner
+    geometries), and the scene gives each sphere a quarter of the pad's stiffness."""
+    from pydrake.geometry import Role
+    from pydrake.systems.framework import DiagramBuilder
+
+    from fallctl.config import load_scenario
+    from fallctl.plant.scene import add_scene
+
+    for name in ("hrp4_class", "g1"):
+        robot = load_robot(name)
+        scenario = load_scenario(
+            text="contact: {pad_stiffness_N_per_m: 24000.0}",
+            robot=None if name == "hrp4_class" else name,
+        )
+        scene = add_scene(DiagramBuilder(), scenario)
+        inspector = scene.scene_graph.model_inspector()
+        stiffness = {}
+        for gid in inspector.GetAllGeometryIds(Role.kProximity):
+            props = inspector.GetProximityProperties(gid)
+            key = inspector.GetName(gid).split("::")[-1]
+            stiffness[key] = props.GetProperty("material", "point_contact_stiffness")
+        for hand in ("lh", "rh"):
+            limb = robot.limb(hand)
+            assert len(limb.contact_geometries) == 4 and limb.corner_geometries == ()
+            assert sum(stiffness[g] for g in limb.contact_geometries) == pytest.approx(24000.0)
+            frame = scene.plant.GetFrameByName(limb.ee_frame)
+            body = frame.body()
+            X_BE = frame.GetFixedPoseInBodyFrame()
+            ids = {
+                inspector.GetName(g).split("::")[-1]: g
+                for g in scene.plant.GetCollisionGeometriesForBody(body)
+            }
+            corners = [X_BE.multiply(np.asarray(c)) for c in limb.patch_corners()]
+            for g in limb.contact_geometries:
+                centre = inspector.GetPoseInFrame(ids[g]).translation()
+                radius = inspector.GetShape(ids[g]).radius()
+                nearest = centre - radius * X_BE.rotation().matrix()[:, 2]
+                assert min(np.linalg.norm(nearest - c) for c in corners) < 1e-9
 
 
 # --- one error per bad input ----------------------------------------------------------

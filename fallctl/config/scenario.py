@@ -70,8 +70,10 @@ class ContactConfig:
     geometries have stiffness ``point_stiffness_N_per_m`` [N/m], its palm pads the softer
     ``pad_stiffness_N_per_m`` [N/m] (a padded palm: with a 1 ms step, near-rigid pads turn
     every hand impact into a one-step spike of impulse / time step, whatever the
-    controller); the ground and the wall are ``environment_stiffness_N_per_m`` [N/m], stiff
-    enough that a contact's combined (series) stiffness is the robot side's.
+    controller), the pad's pressed flat: a pad that touches through spheres at its corners
+    gives each its share (a quarter); the ground and the wall are
+    ``environment_stiffness_N_per_m`` [N/m], stiff enough that a contact's combined
+    (series) stiffness is the robot side's.
     ``relaxation_time_s`` [s] is SAP's linear (Kelvin-Voigt) dissipation time constant and
     ``dissipation_s_per_m`` [s/m] the Hunt-Crossley dissipation of the other solvers.
     ``friction_pyramid``: the linearised cone the planner (eq. 12) and the whole-body QP

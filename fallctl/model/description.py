@@ -35,8 +35,13 @@ class ContactFile:
     (the robot's point stiffness) or ``pad`` (the softer rubber-pad class). Either
     ``geometries`` (collision names the URDF already has, ``corner_geometries`` those at
     the patch corners) or ``add``: ``corner_spheres`` (one sphere of ``sphere_radius_m`` at
-    each corner, touching the patch plane) or ``pad_box`` (a box of the patch's size,
-    ``pad_thickness_m`` thick, its outer face on the patch plane).
+    each corner, touching the patch plane, and the limb's corner geometries: the controller
+    and the planner see each corner's touch, as for soles), ``pad_corners`` (the same
+    spheres, of the limb's stiffness class and one contact for the controller: a pad that
+    touches through its corners) or ``pad_box`` (a box of the patch's size,
+    ``pad_thickness_m`` thick, its outer face on the patch plane; a box's point contact
+    sits at its deepest corner, which on a pad pressed flat jumps between corners from one
+    step to the next).
     """
 
     frame_xyz_m: list[float]
@@ -198,10 +203,14 @@ class RobotDescription(RobotLookups):
     shapes_rgba: tuple[float, float, float, float] = DEFAULT_SHAPES_RGBA
 
     @property
-    def pad_geometries(self) -> set[str]:
-        """Contact geometry names of the pad stiffness class."""
+    def pad_geometries(self) -> dict[str, int]:
+        """Contact geometries of the pad stiffness class, each with its pad's geometry count.
+
+        A pad modelled by n geometries (a box: 1; spheres at its corners: 4) shares the
+        pad's stiffness among them, so that the pad pressed flat has the scenario's.
+        """
         return {
-            g
+            g: len(limb.contact_geometries)
             for limb in self.limbs.values()
             if limb.stiffness == "pad"
             for g in limb.contact_geometries

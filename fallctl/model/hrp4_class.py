@@ -92,6 +92,7 @@ PALM_PATCH = (0.06, 0.08)  # [pm]
 WRIST_TO_PALM = 0.044 + 0.09
 PAD_THICKNESS = 0.02
 SOLE_SPHERE_RADIUS = 0.005
+PAD_SPHERE_RADIUS = 0.005
 BATTERY_MASS = 0.95  # [P] 39 kg with batteries, [U] links sum to 38.05 kg; in the torso
 
 _STEEL = (0.62, 0.64, 0.70, 1.0)
@@ -238,8 +239,22 @@ def _arm_links(side: str) -> list[LinkSpec]:
         (PALM_PATCH[0], PALM_PATCH[1], PAD_THICKNESS),
         (0.0, 0.0, pad_z + PAD_THICKNESS / 2),
         rgba=_ORANGE,
-        name=f"{side}_PALM",
+        collision=False,
     )
+    # The pad touches through a sphere at each corner of its face (the order of
+    # LimbSpec.patch_corners()), like the soles: a box's single point contact sits at its
+    # deepest corner, which on a pad pressed flat jumped between two corners 56 mm apart
+    # from one 1 ms step to the next and kept the rest vibrating (fallctl.plant.scene).
+    pad_corners = [
+        Shape(
+            "sphere",
+            (PAD_SPHERE_RADIUS,),
+            (x, y, pad_z + PAD_SPHERE_RADIUS),
+            name=f"{side}_PALM_{i}",
+            visual=False,
+        )
+        for i, (x, y, _) in enumerate(patch_corners(PALM_PATCH))
+    ]
     return [
         LinkSpec(
             f"{side}_SHOULDER_P_LINK",
@@ -297,7 +312,11 @@ def _arm_links(side: str) -> list[LinkSpec]:
             0.388,
             (0.0, 0.0, -0.07),
             _box_inertia(0.388, 0.05, 0.07, 0.12),
-            (Shape("box", (0.05, 0.07, 0.10), (0, 0, -0.06), collision=False, rgba=_DARK), pad),
+            (
+                Shape("box", (0.05, 0.07, 0.10), (0, 0, -0.06), collision=False, rgba=_DARK),
+                pad,
+                *pad_corners,
+            ),
         ),
         LinkSpec(
             f"{side}_HAND_J0_LINK",
@@ -460,7 +479,7 @@ def _limb_specs() -> dict[str, LimbSpec]:
             f"{s}h_contact",
             (0.0, 0.0, -WRIST_TO_PALM),
             PALM_PATCH,
-            (f"{side}_PALM",),
+            tuple(f"{side}_PALM_{i}" for i in range(4)),
             (),
             "wall",
         )

@@ -293,10 +293,19 @@ def _contact_shapes(name: str, lf: LimbFile, rpy) -> list[AddedShape]:
     c = lf.contact
     R = _rotation(rpy)
     p = np.asarray(c.frame_xyz_m, float)
-    if c.add == "corner_spheres":
+    if c.add in ("corner_spheres", "pad_corners"):
         r = c.sphere_radius_m
+        stem = "sole" if c.add == "corner_spheres" else "pad"
         return [
-            _shape(f"{name}_sole_{i}", lf.end_effector, "sphere", [r], p + R @ (k + [0, 0, r]), rpy)
+            _shape(
+                f"{name}_{stem}_{i}",
+                lf.end_effector,
+                "sphere",
+                [r],
+                p + R @ (k + [0, 0, r]),
+                rpy,
+                c.stiffness,
+            )
             for i, k in enumerate(patch_corners(tuple(c.patch_m)))
         ]
     if c.add == "pad_box":
@@ -304,7 +313,9 @@ def _contact_shapes(name: str, lf: LimbFile, rpy) -> list[AddedShape]:
         size = [c.patch_m[0], c.patch_m[1], t]
         centre = p + R @ np.array([0.0, 0.0, t / 2])
         return [_shape(f"{name}_pad", lf.end_effector, "box", size, centre, rpy, c.stiffness)]
-    raise ModelError(f"limbs.{name}.contact.add: '{c.add}' is not corner_spheres or pad_box")
+    raise ModelError(
+        f"limbs.{name}.contact.add: '{c.add}' is not corner_spheres, pad_corners or pad_box"
+    )
 
 
 def _check_chain(name: str, lf: LimbFile, facts: UrdfFacts) -> None:

@@ -137,7 +137,9 @@ def add_scene(
         if gid in env.values():
             continue
         name = inspector.GetName(gid).split("::")[-1]
-        stiffness = c.pad_stiffness_N_per_m if name in pads else c.point_stiffness_N_per_m
+        stiffness = (
+            c.pad_stiffness_N_per_m / pads[name] if name in pads else c.point_stiffness_N_per_m
+        )
         scene_graph.AssignRole(source, gid, _proximity(scenario, stiffness), RoleAssign.kReplace)
     if not description.self_collisions:
         robot_geometries = GeometrySet(
