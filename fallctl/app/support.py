@@ -20,24 +20,14 @@ those). These columns put the figures in every run's row, so
 that a campaign tells a collapse of support from a plan the limbs could not follow.
 
 ``rest_joint_speed_radps`` is the largest joint speed over the log's last
-``REST_WINDOW_S``: how still the rest is. Under the stiff PD (``pd``) the paper's fall
-rests still (1e-5 rad/s); under adaptive-mpc it vibrates at 150-210 Hz, the wrists at up
-to 0.05 rad/s and the hands' forces changing by 1.3-2.2 N a step, which costs the plant's
-step (SAP, contact queries) about 1.6 times pd's at rest. The vibration is the 1 ms step's
-(plant and explicit servo), not the controller's: with REST's command held nearly
-constant (its QP solved without velocity feedback: the feed-forward moving by at most
-0.003 N m a tick) it goes on at 0.049 rad/s, and at a 0.5 ms step the same fall rests at
-0.0024 rad/s (the README's Performance section has the measurements). Whether a rest
-vibrates depends on the posture the fall ends in: on the first 30 falls of
-campaigns/wall_mc.yaml the median is 0.0047 rad/s under pd, 0.040 under adaptive-qp and
-0.050 under adaptive-mpc. On the paper's fall the sticking task's velocity damping in
-TRACK (``wbqp.contact_damping``, k_v = 20 1/s) leads to a vibrating rest and k_v <= 5 to a
-still one, the peak commanded torque then 0.54 tau_max instead of 0.90 (10 and 15 still
-vibrate). k_v 5 is not the default: on the 200 falls of campaigns/wall_mc.yaml it rests
-without a strike in 178 against 184 (3 gained, 9 lost), at rest at all in 194 against
-199, median time to rest 0.90 against 0.73 s, and only 21 % of its resting falls end
-still (below 1e-3 rad/s; median 0.07 rad/s). With the default, 30 % of the 184 end still,
-median 0.054 rad/s, 90th percentile 0.10.
+``REST_WINDOW_S``: how still the rest is. It found a contact artifact: with one box per
+palm (Drake's point contact puts a box's one contact point at its deepest corner, which
+jumped between two corners 56 mm apart from one 1 ms step to the next) the rests of
+every controller kept moving, at 0.05 rad/s on the paper's fall under adaptive-mpc and a
+median 0.056 rad/s on the 200 falls of campaigns/wall_mc.yaml (56 of 199 below 1e-3
+rad/s). With a sphere at each corner of the pad (``fallctl.model.hrp4_class``, the robot
+files' ``pad_corners``) the paper's fall rests at 1e-4 rad/s and 180 of those 199 rests
+below 1e-3 rad/s (90th percentile 0.0008).
 
 Pure functions of logged arrays, like :mod:`fallctl.app.metrics`; the window after the
 impact and the rest window are module constants.
