@@ -244,7 +244,8 @@ def _arm_links(side: str) -> list[LinkSpec]:
     # The pad touches through a sphere at each corner of its face (the order of
     # LimbSpec.patch_corners()), like the soles: a box's single point contact sits at its
     # deepest corner, which on a pad pressed flat jumped between two corners 56 mm apart
-    # from one 1 ms step to the next and kept the rest vibrating (fallctl.plant.scene).
+    # from one 1 ms step to the next and kept the rest vibrating. The scene gives each
+    # sphere a quarter of the pad's stiffness (fallctl.plant.scene).
     pad_corners = [
         Shape(
             "sphere",
