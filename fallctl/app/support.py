@@ -2,21 +2,22 @@
 
 The paper's fall has its four limbs on the environment from the impact on; the falls
 fallctl fails on do not. On the 200 randomised falls of campaigns/wall_mc.yaml
-(adaptive-mpc; pushes of 47-81 N s aimed 8-15 deg off the wall's normal in all 16 trunk
-strikes), over the first second after the impact:
+(adaptive-mpc, the corner pads; pushes of 47-85 N s aimed 6-15 deg off the wall's normal
+in all 21 trunk or head strikes), over the first second after the impact:
 
-- both feet down (``double_foot_fraction``): 0-0.56 of the time in the 16 (median 0.04:
+- both feet down (``double_foot_fraction``): 0-0.54 of the time in the 21 (median 0.05:
   the robot lands on the foot on the side of its sideways velocity and keeps the other
-  in the air), median 0.96 in the 184 that rest without a strike (5th percentile 0.73,
-  one at 0.35);
-- a hand on a surface (``hand_support_fraction``): 0.23-0.94 (median 0.59) against
-  0.79-1.00 (median 0.97); the longest stretch without one (``longest_handless_s``)
-  0.015-0.69 s (median 0.19) in the 16.
+  in the air), median 0.97 in the 179 that rest without a strike (5th percentile 0.83,
+  lowest 0.74);
+- a hand on a surface (``hand_support_fraction``): 0.25-1.00 (median 0.80) against
+  0.48-1.00 (median 0.97); the longest stretch without one (``longest_handless_s``)
+  0-0.74 s (median 0.16) in the 21.
 
-A hand on the wall 90 % of that second and both feet down half of it holds for 165 of
-the 184 and for none of the 16; on the Unitree G1's 200 falls (campaigns/g1_wall_mc.yaml)
-for all 152 rests and 6 of the 48 failures (both feet down a median 0.28 of the second in
-those). These columns put the figures in every run's row, so
+A hand on the wall 90 % of that second and both feet down half of it holds for 155 of
+the 179 and for none of the 21; on the Unitree G1's 200 falls (campaigns/g1_wall_mc.yaml)
+for all 134 rests and 9 of the 66 failures (both feet down a median 0.28 of the second in
+those). With the box pads (8e85d75): 165 of 184 and none of 16; the G1's 152 of 152 and
+6 of 48. These columns put the figures in every run's row, so
 that a campaign tells a collapse of support from a plan the limbs could not follow.
 
 ``rest_joint_speed_radps`` is the largest joint speed over the log's last
