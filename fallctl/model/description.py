@@ -156,7 +156,11 @@ class RobotFile:
 # --- the runtime description ------------------------------------------------------------
 @dataclass(frozen=True)
 class AddedShape:
-    """A primitive collision shape the plant adapter registers on ``body``."""
+    """A primitive collision shape the plant adapter registers on ``body``.
+
+    Its contact stiffness is its limb's class (``LimbSpec.stiffness``, through
+    :attr:`RobotDescription.pad_geometries`), point stiffness for a strike shape.
+    """
 
     name: str
     body: str
@@ -164,7 +168,6 @@ class AddedShape:
     size: tuple[float, ...]
     xyz: tuple[float, float, float]
     rpy: tuple[float, float, float]  # [rad]
-    stiffness: str = "point"
 
 
 @dataclass(frozen=True)

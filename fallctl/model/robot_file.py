@@ -296,23 +296,16 @@ def _contact_shapes(name: str, lf: LimbFile, rpy) -> list[AddedShape]:
     if c.add in ("corner_spheres", "pad_corners"):
         r = c.sphere_radius_m
         stem = "sole" if c.add == "corner_spheres" else "pad"
+        centres = [p + R @ (k + [0, 0, r]) for k in patch_corners(tuple(c.patch_m))]
         return [
-            _shape(
-                f"{name}_{stem}_{i}",
-                lf.end_effector,
-                "sphere",
-                [r],
-                p + R @ (k + [0, 0, r]),
-                rpy,
-                c.stiffness,
-            )
-            for i, k in enumerate(patch_corners(tuple(c.patch_m)))
+            _shape(f"{name}_{stem}_{i}", lf.end_effector, "sphere", [r], centre, rpy)
+            for i, centre in enumerate(centres)
         ]
     if c.add == "pad_box":
         t = c.pad_thickness_m
         size = [c.patch_m[0], c.patch_m[1], t]
         centre = p + R @ np.array([0.0, 0.0, t / 2])
-        return [_shape(f"{name}_pad", lf.end_effector, "box", size, centre, rpy, c.stiffness)]
+        return [_shape(f"{name}_pad", lf.end_effector, "box", size, centre, rpy)]
     raise ModelError(
         f"limbs.{name}.contact.add: '{c.add}' is not corner_spheres, pad_corners or pad_box"
     )
@@ -394,7 +387,7 @@ def _rotation(rpy) -> np.ndarray:
     return Rz @ Ry @ Rx
 
 
-def _shape(name, body, kind, size, xyz, rpy, stiffness: str = "point") -> AddedShape:
+def _shape(name, body, kind, size, xyz, rpy) -> AddedShape:
     sizes = {"box": 3, "sphere": 1, "capsule": 2, "cylinder": 2}
     if kind not in sizes:
         raise ModelError(f"shape '{name}': kind '{kind}' is not one of {', '.join(sizes)}")
@@ -407,5 +400,4 @@ def _shape(name, body, kind, size, xyz, rpy, stiffness: str = "point") -> AddedS
         tuple(float(s) for s in size),
         tuple(float(v) for v in xyz),
         tuple(float(v) for v in rpy),
-        stiffness,
     )
