@@ -8,6 +8,7 @@ import pytest
 from fallctl.config import DERIVED_KEYS, PushConfig, Scenario, load_scenario
 from fallctl.config.rules import non_finite_numbers
 from fallctl.errors import ScenarioError
+from fallctl.maths.controller import ControllerConfig
 from fallctl.maths.fdqp.distribution import FdqpConfig
 from fallctl.maths.lmpc.config import LmpcConfig
 
@@ -50,7 +51,7 @@ def test_every_stage_is_set_from_yaml():
     assert planner.lmpc.N == 10 and planner.lmpc.w_u == 1e-3 and planner.lmpc.w_p == 1e2
     assert planner.polytope_method == "cdd" and planner.lmpc_mode == "threads"
     assert controller.wbqp.w_com == 3.0 and controller.wbqp.max_iter == 100
-    assert controller.w_posture_rest == 20.0 and controller.w_com == 10.0
+    assert controller.w_posture_rest == 20.0 and controller.w_com == ControllerConfig().w_com
     # Untouched fields keep their defaults.
     assert s.wbqp.w_gain == 1.0 and s.fdqp.momentum_pair == ("rh", "lh")
 
