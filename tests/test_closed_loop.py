@@ -39,14 +39,20 @@ def test_comes_to_rest_on_the_wall(mpc_fall):
     print(f"\nat rest {s['time_to_rest_s']:.3f} s after impact (paper: about 1.5 s)")
     assert s["both_hands_touched_wall"] and s["feet_on_ground_throughout"]
     assert max(s["peak_strike_force_N"].values()) == 0.0, "no head, trunk or arm strike"
+    # From the rest instant on (the planner's stop can fall at the apex of the hands'
+    # rebound off the wall, 60 ms before they land back: 0.555 s against 0.618 s).
     t, touch = mpc_fall.logs["limb_touch"]
-    assert (touch[t > s["stop_time_s"] + 0.05][:, :2] > 0.5).all(), "hands stay on the wall"
+    rest_at = s["impact_time_s"] + s["time_to_rest_s"]
+    assert (touch[t >= rest_at][:, :2] > 0.5).all(), "hands stay on the wall at rest"
 
 
 def test_no_qp_failure_and_plans_held_rarely(mpc_fall):
     s = mpc_fall.summary
     assert s["qp_failures"] == 0
-    assert s["planner_plans"] > 10 and s["planner_fallbacks"] <= 2
+    # A plan every 15 ms from the first until the stop: the planner ran at its rate.
+    steps = round((s["stop_time_s"] - s["first_plan_time_s"]) / load_scenario().mpc_period_s)
+    assert steps >= 5 and s["planner_plans"] + s["planner_fallbacks"] == steps
+    assert s["planner_fallbacks"] <= 2
     assert s["final_phase"] == "rest"
 
 
