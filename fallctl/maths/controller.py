@@ -66,7 +66,7 @@ class ControllerConfig:
     38 without it. The HRP-4-class fall barely moves either way (at rest 0.920-0.960 s
     against 0.946 s, torque ratio 0.79-1.04).
     ``w_posture_track`` / ``w_posture_rest``: posture weight in TRACK ("relatively low",
-    here against the CoM task's 10) and in REST ("increased"). At 1 the robot on a
+    against the CoM task, 10 when it was chosen) and in REST ("increased"). At 1 the robot on a
     vertical wall rolled sideways at 1-3 cm/s under the re-anchored plans and never
     stopped; 3 brought every wall fall of scenarios/ to rest.
     ``w_com``: the CoM task's weight in TRACK and REST (the paper gives none), against
@@ -78,13 +78,13 @@ class ControllerConfig:
     normal) the CoM kept 0.21 m/s sideways and rolled past the stance foot's toe edge
     (0.17 m out) 0.7 s after the impact, and the robot turned 150 deg onto the floor; at
     100 the sideways speed fell from 0.28 to 0.04 m/s within 0.55 s and the CoM stopped
-    0.14 m out, inside that edge (at rest 0.79 s after the impact). On the 200 falls of
-    campaigns/wall_mc.yaml (adaptive-mpc, the pads' corner spheres), rests without a trunk
-    or head strike: 179 at 10, 183 at 30, 187 at 100 (9 gained, 1 lost: s0080 rocks on
-    one foot at 5 cm/s at 3 s), 183 at 300, 159 at 1000; within the torque limits 200 of
-    200 from 10 to 100, 198 at 300, 193 at 1000 (largest 3.26x, the QP then trading the
-    sticking contacts for the CoM). On the paper's wall fall, 100 rests 0.364 s after the
-    impact at 0.999x (CHEST_P) against 0.328 s at 0.80x at 10.
+    0.14 m out, inside that edge. Rests without a trunk or head strike (adaptive-mpc, the
+    pads' corner spheres) on the 200 falls of campaigns/wall_mc.yaml and of
+    campaigns/g1_wall_mc.yaml: 179 and 134 at 10, 183 and 142 at 30, 185 and 141 at 50,
+    187 and 137 at 100; on wall_mc 183 at 300 and 159 at 1000 (7 falls over the torque
+    limits, largest 3.26x: the QP then trades the sticking contacts for the CoM). 50, the
+    middle of the plateau both robots share, is the default. Within the torque limits at
+    50: 200 and 168 (200 and 172 at 10).
     ``w_gain``: gain minimisation;
     ``fallback_stiffness_s`` [1/rad] and ``fallback_damping_s`` [s/rad]: the compliant
     gains K = tau_max * fallback_stiffness_s, B = tau_max * fallback_damping_s used when a
@@ -152,7 +152,7 @@ class ControllerConfig:
     impact_velocity_jump: float | None = None
     w_posture_track: float = 3.0
     w_posture_rest: float = 10.0
-    w_com: float = 100.0
+    w_com: float = 50.0
     w_gain: float = 1.0
     fallback_stiffness_s: float = 1.0
     fallback_damping_s: float = 0.2
