@@ -2,8 +2,9 @@
 
 The paper's fall has its four limbs on the environment from the impact on; the falls
 fallctl fails on do not. On the 200 randomised falls of campaigns/wall_mc.yaml
-(adaptive-mpc, the corner pads; pushes of 47-85 N s aimed 6-15 deg off the wall's normal
-in all 21 trunk or head strikes), over the first second after the impact:
+(adaptive-mpc, the corner pads, the CoM task's weight then 10; pushes of 47-85 N s aimed
+6-15 deg off the wall's normal in all 21 trunk or head strikes), over the first second
+after the impact:
 
 - both feet down (``double_foot_fraction``): 0-0.54 of the time in the 21 (median 0.05:
   the robot lands on the foot on the side of its sideways velocity and keeps the other
@@ -17,8 +18,11 @@ A hand on the wall 90 % of that second and both feet down half of it holds for 1
 the 179 and for none of the 21; on the Unitree G1's 200 falls (campaigns/g1_wall_mc.yaml)
 for all 134 rests and 9 of the 66 failures (both feet down a median 0.28 of the second in
 those). With the box pads (8e85d75): 165 of 184 and none of 16; the G1's 152 of 152 and
-6 of 48. These columns put the figures in every run's row, so
-that a campaign tells a collapse of support from a plan the limbs could not follow.
+6 of 48. With the CoM weight of 50 (``ControllerConfig.w_com``): both feet down 0-0.46
+(median 0) in the 14 strikes, median 0.94 (lowest 0.34) in the 185 rests without one;
+the rule holds for 148 of the 185 and none of the 14. These columns put the figures in
+every run's row, so that a campaign tells a collapse of support from a plan the limbs
+could not follow.
 
 ``rest_joint_speed_radps`` is the largest joint speed over the log's last
 ``REST_WINDOW_S``: how still the rest is. It found a contact artifact: with one box per
