@@ -39,8 +39,9 @@ def test_comes_to_rest_on_the_wall(mpc_fall):
     print(f"\nat rest {s['time_to_rest_s']:.3f} s after impact (paper: about 1.5 s)")
     assert s["both_hands_touched_wall"] and s["feet_on_ground_throughout"]
     assert max(s["peak_strike_force_N"].values()) == 0.0, "no head, trunk or arm strike"
-    # From the rest instant on (the planner's stop can fall at the apex of the hands'
-    # rebound off the wall, 60 ms before they land back: 0.555 s against 0.618 s).
+    # From the rest instant on: the planner's stop can fall at the apex of the hands'
+    # rebound off the wall (with controller.w_com 100 it came at 0.555 s, the hands
+    # landing back at 0.618 s; at this tree's 50, at 0.660 s, after they land).
     t, touch = mpc_fall.logs["limb_touch"]
     rest_at = s["impact_time_s"] + s["time_to_rest_s"]
     assert (touch[t >= rest_at][:, :2] > 0.5).all(), "hands stay on the wall at rest"
