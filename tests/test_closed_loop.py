@@ -41,7 +41,7 @@ def test_comes_to_rest_on_the_wall(mpc_fall):
     assert max(s["peak_strike_force_N"].values()) == 0.0, "no head, trunk or arm strike"
     # From the rest instant on: the planner's stop can fall at the apex of the hands'
     # rebound off the wall (with controller.w_com 100 it came at 0.555 s, the hands
-    # landing back at 0.618 s; at this tree's 50, at 0.660 s, after they land).
+    # landing back at 0.618 s; at 50 it comes at 0.660 s, after they land).
     t, touch = mpc_fall.logs["limb_touch"]
     rest_at = s["impact_time_s"] + s["time_to_rest_s"]
     assert (touch[t >= rest_at][:, :2] > 0.5).all(), "hands stay on the wall at rest"

@@ -69,22 +69,22 @@ class ControllerConfig:
     against the CoM task, 10 when it was chosen) and in REST ("increased"). At 1 the robot on a
     vertical wall rolled sideways at 1-3 cm/s under the re-anchored plans and never
     stopped; 3 brought every wall fall of scenarios/ to rest.
-    ``w_com``: the CoM task's weight in TRACK and REST (the paper gives none), against
-    the sticking contacts' ``wbqp.w_contact`` (100), the posture's ``w_posture_track``
-    and ``w_gain``. It decides the falls pushed sideways onto one foot: the plan then asks
-    more sideways braking than the stance foot can give (the FDQP's wedge bound), and the
-    QP trades that task against the posture's. At 10, the earlier default, the posture
-    won: on sample s0030 of campaigns/wall_mc.yaml (a 432 N push 9 deg off the wall's
-    normal) the CoM kept 0.21 m/s sideways and rolled past the stance foot's toe edge
-    (0.17 m out) 0.7 s after the impact, and the robot turned 150 deg onto the floor; at
-    100 the sideways speed fell from 0.28 to 0.04 m/s within 0.55 s and the CoM stopped
-    0.14 m out, inside that edge. Rests without a trunk or head strike (adaptive-mpc, the
-    pads' corner spheres) on the 200 falls of campaigns/wall_mc.yaml and of
-    campaigns/g1_wall_mc.yaml: 179 and 134 at 10, 183 and 142 at 30, 185 and 141 at 50,
+    ``w_com``: the weight of the CoM task in eq. 1's QP, in TRACK and REST (section VI names
+    the task, not its weight), against the sticking contacts' ``wbqp.w_contact`` (100), the
+    posture's ``w_posture_track`` and ``w_gain``. It decides the falls pushed sideways onto
+    one foot: the plan then asks more sideways braking than the stance foot can give (the
+    FDQP's wedge bound), and the QP trades that task against the posture's. At 10, the
+    earlier default, the posture won: on sample s0030 of campaigns/wall_mc.yaml (a 432 N
+    push 9 deg off the wall's normal) the CoM kept 0.21 m/s sideways and rolled past the
+    stance foot's toe edge (0.17 m out) 0.7 s after the impact, and the robot turned 150 deg
+    onto the floor; at 100 the sideways speed fell from 0.28 to 0.04 m/s within 0.55 s and
+    the CoM stopped 0.14 m out, inside that edge. Rests without a trunk or head strike
+    (adaptive-mpc, the pads' corner spheres) on the 200 falls of campaigns/wall_mc.yaml and
+    of campaigns/g1_wall_mc.yaml: 179 and 134 at 10, 183 and 142 at 30, 185 and 141 at 50,
     187 and 137 at 100; on wall_mc 183 at 300 and 159 at 1000 (7 falls over the torque
     limits, largest 3.26x: the QP then trades the sticking contacts for the CoM). 50, the
-    middle of the plateau both robots share, is the default. Within the torque limits at
-    50: 200 and 168 (200 and 172 at 10).
+    middle of the plateau both robots share, is the default. Within the torque limits at 50:
+    200 and 168 (200 and 172 at 10).
     ``w_gain``: gain minimisation;
     ``fallback_stiffness_s`` [1/rad] and ``fallback_damping_s`` [s/rad]: the compliant
     gains K = tau_max * fallback_stiffness_s, B = tau_max * fallback_damping_s used when a
