@@ -14,7 +14,7 @@ import numpy as np
 from fallctl.diagrams.planning import AddPlanner
 from fallctl.errors import ScenarioError
 from fallctl.maths.controller import PHASES
-from fallctl.maths.planner import period_stats
+from fallctl.maths.planner import FAILURE_CAUSES, period_stats
 from fallctl.maths.servo_stability import capped_damping
 from fallctl.systems.pd import PdController, stiff_pd_gains
 from fallctl.systems.planner_stages import LmpcSystem
@@ -222,6 +222,10 @@ def _adaptive_summary(extras, context, logs, robot) -> dict:
             {
                 "planner_plans": p.n_plans,
                 "planner_fallbacks": p.n_fallbacks,
+                **{
+                    f"planner_fallbacks_{cause}": n
+                    for cause, n in zip(FAILURE_CAUSES, p.fallback_causes, strict=True)
+                },
                 "planner_fallback_events": [[t, r] for t, r in p.events],
                 "first_plan_time_s": p.t_first_plan,
                 "stop_time_s": p.t_stop,

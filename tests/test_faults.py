@@ -6,7 +6,7 @@ import logging
 
 from fallctl.app.simulate import run_fall
 from fallctl.config import load_scenario
-from fallctl.maths.planner import ReducedModelPlanner
+from fallctl.maths.planner import LMPC_FAILED, ReducedModelPlanner
 from fallctl.maths.wbqp.qp import WholeBodyQP
 
 
@@ -38,7 +38,7 @@ def test_failed_planning_steps_keep_the_last_plan(monkeypatch, caplog):
     def flaky(self, snapshot, step, **kwargs):
         calls["n"] += 1
         if calls["n"] > 1 and calls["n"] % 2 == 0:
-            step.reason = "LMPC: injected infeasible polytope"
+            step.reason, step.cause = "LMPC: injected infeasible polytope", LMPC_FAILED
             return None
         return brake(self, snapshot, step, **kwargs)
 
@@ -48,6 +48,7 @@ def test_failed_planning_steps_keep_the_last_plan(monkeypatch, caplog):
     s = r.summary
     assert s["planner_fallbacks"] >= 5 and s["planner_plans"] >= 5
     assert s["planner_fallback_events"][0][1] == "LMPC: injected infeasible polytope"
+    assert s["planner_fallbacks_lmpc"] == s["planner_fallbacks"]
     assert "holding the last plan" in caplog.text
     assert not s["nan_detected"] and s["error"] is None
 

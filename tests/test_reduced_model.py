@@ -5,8 +5,15 @@ import dataclasses
 
 import numpy as np
 import pytest
+from pydrake.solvers import ClpSolver, MathematicalProgram
 
-from fallctl.maths.planner import ReducedModelPlanner, nearest_surfaces, sideways_speed
+from fallctl.maths.planner import (
+    GRAVITY_SUPPORT,
+    NO_LIMB,
+    ReducedModelPlanner,
+    nearest_surfaces,
+    sideways_speed,
+)
 from fallctl.model.spec import LIMB_NAMES
 from fallctl.model.world import GRAVITY_W as GRAVITY
 
@@ -74,3 +81,40 @@ def test_sideways_speed_is_along_the_walls_horizontal_tangent():
         assert sideways_speed(0.4 * t + 1.7 * n, n) == pytest.approx(0.4, rel=1e-12)
         assert sideways_speed(-0.4 * t, n) == pytest.approx(0.4, rel=1e-12)
     assert sideways_speed([0.3, 0.2, 0.0], [0.0, 0.0, 1.0]) is None
+
+
+def _largest_vertical_support(polytopes) -> float:
+    """[N] The largest t with (0, 0, t) in the Minkowski sum of the polytopes {f : G f <= h}:
+    an LP of its own (Clp) over one force per limb."""
+    prog = MathematicalProgram()
+    t = prog.NewContinuousVariables(1, "t")[0]
+    total = np.zeros(3, dtype=object)
+    for c, p in polytopes.items():
+        f = prog.NewContinuousVariables(3, f"f_{c}")
+        prog.AddLinearConstraint(p.G_c, np.full(len(p.h_c), -np.inf), p.h_c, f)
+        total = total + f
+    for i in range(3):
+        prog.AddLinearEqualityConstraint(total[i] - (t if i == 2 else 0.0), 0.0)
+    prog.AddLinearCost(-t)
+    result = ClpSolver().Solve(prog)
+    assert result.is_success()
+    return float(result.GetSolution(t))
+
+
+def test_a_failed_step_names_its_cause(wall_impact):
+    """The hands alone cannot carry the robot at the impact: the largest upward force their
+    torque-limited polytopes on the wall sum to with no net horizontal force (an LP over
+    both) is below M g, so eq. 22 has no solution and the step fails with GRAVITY_SUPPORT;
+    the feet alone carry it; no limb is NO_LIMB."""
+    robot, snap, surfaces = wall_impact
+    planner = ReducedModelPlanner(robot)
+    near = nearest_surfaces(snap, surfaces)
+    weight = robot.mass * -GRAVITY[2]
+    hands = planner.plan(snap, ("lh", "rh"), near, 0.7)
+    assert _largest_vertical_support(hands.polytopes) < weight
+    assert not hands.success and hands.cause == GRAVITY_SUPPORT and "eq. 22" in hands.reason
+    feet = planner.plan(snap, ("lf", "rf"), near, 0.7)
+    assert _largest_vertical_support(feet.polytopes) > weight
+    assert feet.success and feet.cause == ""
+    none = planner.plan(snap, (), near, 0.7)
+    assert not none.success and none.cause == NO_LIMB

@@ -15,7 +15,7 @@ from pydrake.systems.framework import DiagramBuilder
 
 from fallctl.config import Scenario
 from fallctl.errors import NonFiniteInputError
-from fallctl.maths.planner import ReducedModelPlanner
+from fallctl.maths.planner import FAILURE_CAUSES, GRAVITY_SUPPORT, ReducedModelPlanner
 from fallctl.maths.surfaces import ground_surface
 from fallctl.model.spec import LIMB_NAMES
 from fallctl.plant.dynamics import PlantDynamics
@@ -203,11 +203,16 @@ def test_lmpc_plans_then_holds_its_plan_when_a_step_fails(wall_impact, distribut
     )
     plan = LmpcSystem.planner_state(context).trajectory
     # The FDQP's output when it has no distribution: the step fails, the plan is held.
-    failed = dataclasses.replace(distribution_step, distribution=None, reason="FDQP: infeasible")
+    failed = dataclasses.replace(
+        distribution_step, distribution=None, reason="FDQP: infeasible", cause=GRAVITY_SUPPORT
+    )
     fix_lmpc_inputs(lmpc, context, failed, snap)
     run_ticks(lmpc, context, 1, MPC_PERIOD_S)
     state = LmpcSystem.planner_state(context)
     assert state.n_plans == 1 and state.n_fallbacks == 1
+    assert dict(zip(FAILURE_CAUSES, state.fallback_causes, strict=True)) == {
+        c: int(c == GRAVITY_SUPPORT) for c in FAILURE_CAUSES
+    }
     times = plan.t0 + np.linspace(0.0, 0.3, 31)  # Drake copies the state: compare values
     for held, first in zip(state.trajectory.sample(times), plan.sample(times), strict=True):
         np.testing.assert_array_equal(held, first)

@@ -12,6 +12,7 @@ from functools import lru_cache
 from pathlib import Path
 
 from fallctl.config import Scenario
+from fallctl.maths.planner import FAILURE_CAUSES
 
 
 @lru_cache(maxsize=4)
@@ -87,7 +88,8 @@ def fall_row(
 
 # The loop's own accounting, copied from summary.json so that a campaign shows it per fall:
 # wall and CPU times of the planning steps and QP ticks, the steps and ticks over their period
-# (the held plan then), the planner's and the solvers' fallbacks, the real-time factor.
+# (the held plan then), the planner's fallbacks (by cause: planner.FAILURE_CAUSES) and the
+# solvers', the real-time factor.
 # Controllers without a planner (or without a QP) have no such keys: the cells stay empty.
 DEADLINE_COLUMNS = (
     "real_time_factor",
@@ -103,6 +105,7 @@ DEADLINE_COLUMNS = (
     "qp_ticks_over_period_cpu",
     "planner_steps",
     "planner_fallbacks",
+    *(f"planner_fallbacks_{cause}" for cause in FAILURE_CAUSES),
     "planner_solver_fallbacks",
     "planner_step_time_p50_ms",
     "planner_step_time_p99_ms",

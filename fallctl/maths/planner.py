@@ -121,9 +121,22 @@ class PlannerConfig:
             raise ScenarioError(f"planner.contact_band_m = {self.contact_band_m} must be > 0 [m]")
 
 
+# Why a planning step failed (``PlanStep.cause``); the LMPC system counts each per run.
+# GRAVITY_SUPPORT is the physical one: eq. 22 has no solution, the torque-limited polytopes
+# of the limbs in contact cannot carry M g between them, whatever the controller asks.
+NO_LIMB, GRAVITY_SUPPORT, FDQP_FAILED, LMPC_FAILED = "no_limb", "gravity_support", "fdqp", "lmpc"
+FAILURE_CAUSES = (NO_LIMB, GRAVITY_SUPPORT, FDQP_FAILED, LMPC_FAILED)
+
+
 @dataclass
 class PlanStep:
-    """Everything one planning step computed (for the diagram, its logs and ``inspect``)."""
+    """Everything one planning step computed (for the diagram, its logs and ``inspect``).
+
+    ``reason`` says in words why the step failed, ``cause`` which stage: one of
+    ``FAILURE_CAUSES`` (NO_LIMB: no limb in contact has a polytope; GRAVITY_SUPPORT: eq. 22
+    is infeasible; FDQP_FAILED: the FDQP failed otherwise; LMPC_FAILED: a limb's MPC
+    failed), "" on success.
+    """
 
     t: float
     s0: np.ndarray
@@ -138,6 +151,7 @@ class PlanStep:
     trajectory: CoMTrajectory | None = None
     success: bool = False
     reason: str = ""
+    cause: str = ""
     timings: dict[str, float] = field(default_factory=dict)
     surfaces: dict[str, Surface] = field(default_factory=dict)
 
@@ -234,6 +248,7 @@ class ReducedModelPlanner:
         if not step.polytopes:
             errors = "; ".join(f"{c}: {e}" for c, e in step.limb_errors.items())
             step.reason = "no contacting limb has a polytope" + (f": {errors}" if errors else "")
+            step.cause = NO_LIMB
             return
         t0 = time.perf_counter()
         moments = {}
@@ -251,6 +266,7 @@ class ReducedModelPlanner:
             step.distribution = dist
         else:
             step.reason = f"FDQP: {dist.reason}"
+            step.cause = GRAVITY_SUPPORT if dist.status == "infeasible_gravity" else FDQP_FAILED
         step.timings["fdqp"] = time.perf_counter() - t0
 
     def brake(self, snapshot: DynamicsSnapshot, step: PlanStep, *, warm_start: bool = True) -> None:
@@ -280,6 +296,7 @@ class ReducedModelPlanner:
         failed = [r for r in results if not r.success]
         if failed:
             step.reason = "LMPC: " + "; ".join(r.reason or f"{r.limb}: {r.status}" for r in failed)
+            step.cause = LMPC_FAILED
             return
         t0 = time.perf_counter()
         # The plan's predicted L is always reported (the Euler residual of the paper's

@@ -24,6 +24,7 @@ from fallctl.maths.lmpc.recombine import (
     stopping_rule,
 )
 from fallctl.maths.planner import (
+    FAILURE_CAUSES,
     ReducedModelPlanner,
     braking_distance,
     deadline_stats,
@@ -116,6 +117,8 @@ class PlannerState:
     s_stop: np.ndarray | None = None
     n_plans: int = 0
     n_fallbacks: int = 0
+    # The failed steps by cause, in the order of planner.FAILURE_CAUSES.
+    fallback_causes: tuple = (0,) * len(FAILURE_CAUSES)
     events: list = field(default_factory=list)
     step_times: tuple = ()
     step_cpu_times: tuple = ()
@@ -284,6 +287,9 @@ class LmpcSystem(LeafSystem):
             new.n_overrun_holds += 1
         else:
             new.n_fallbacks += 1
+            if step.cause in FAILURE_CAUSES:
+                i = FAILURE_CAUSES.index(step.cause)
+                new.fallback_causes = tuple(n + (j == i) for j, n in enumerate(old.fallback_causes))
             if len(old.events) < 20:
                 new.events = old.events + [(t, step.reason)]
             held = "holding the last plan" if old.trajectory is not None else "no plan yet"
