@@ -16,7 +16,12 @@ import pytest
 import yaml
 
 from fallctl.app.campaign import is_success, run_campaign
-from fallctl.app.campaign_report import SIDEWAYS_SPEED, deadline_table, severity_table
+from fallctl.app.campaign_report import (
+    SIDEWAYS_SPEED,
+    deadline_table,
+    severity_table,
+    support_table,
+)
 from fallctl.app.campaign_spec import load_campaign_spec, parse_campaign_spec
 from fallctl.app.cli import main
 from fallctl.app.results import append_rows, finished_pairs, part_files, read_rows
@@ -298,6 +303,35 @@ def test_deadline_table_sums_the_runs_by_wall_and_cpu_clock():
     assert len(header) == 7 and [line[0] for line in table] == ["adaptive-mpc"]
     assert table[0][1:] == ["60", "3 / 0", "12.0 / 9.1", "1800", "6 / 1", "6.0 / 3.0"]
     assert deadline_table(rows[:1]) is None
+
+
+def test_support_table_splits_the_runs_by_the_steps_that_found_no_support():
+    """A run counts under each cause it had a step of, under "neither" with none; an
+    errored run, or one without the columns (pd), does not count."""
+
+    def run(i, gravity, no_limb, success, status="ok"):
+        return {
+            "controller": "adaptive-mpc",
+            "sample": f"s{i:04d}",
+            "status": status,
+            "success": success,
+            "planner_fallbacks_gravity_support": gravity,
+            "planner_fallbacks_no_limb": no_limb,
+        }
+
+    rows = [
+        {"controller": "pd", "sample": "s0000", "status": "ok", "success": False},
+        run(0, 0, 0, True),
+        run(1, 0, 0, False),
+        run(2, 3, 0, False),
+        run(3, 2, 5, True),
+        run(4, 0, 1, False),
+        run(5, 9, 9, False, status="error"),
+    ]
+    header, table = support_table(rows)
+    assert header[-1] == "neither" and len(header) == 4
+    assert table == [["adaptive-mpc", "1 / 2", "1 / 2", "1 / 2"]]
+    assert support_table(rows[:1]) is None
 
 
 @pytest.mark.parametrize(

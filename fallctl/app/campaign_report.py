@@ -230,6 +230,54 @@ def deadline_table(rows: list[dict]) -> tuple[list[str], list[list[str]]] | None
     return (header, table) if table else None
 
 
+# The planner's failed steps that say the robot had no support within the motors' limits
+# (runs.DEADLINE_COLUMNS, causes of fallctl.maths.planner.FAILURE_CAUSES).
+SUPPORT_LOSSES = (
+    ("planner_fallbacks_gravity_support", "eq. 22 infeasible at a step"),
+    ("planner_fallbacks_no_limb", "no limb in contact at a step"),
+)
+
+
+def support_table(rows: list[dict]) -> tuple[list[str], list[list[str]]] | None:
+    """Successes / runs of each planning controller by whether it ever lost its support.
+
+    A run lost it when one of its planning steps failed for a cause of ``SUPPORT_LOSSES``:
+    eq. 22 had no solution (the torque-limited polytopes of the limbs in contact could not
+    carry M g) or no limb was in contact. The two columns can share runs; "neither" counts
+    the runs with no such step. None when no controller has the columns (no planner).
+    """
+    header = ["controller", *(name for _, name in SUPPORT_LOSSES), "neither"]
+    table = []
+    for c in ordered(rows, "controller"):
+        ran = [
+            r
+            for r in rows
+            if r["controller"] == c
+            and r.get("status") != "error"
+            and all(r.get(key) is not None for key, _ in SUPPORT_LOSSES)
+        ]
+        if not ran:
+            continue
+        lost = [[r for r in ran if r[key] > 0] for key, _ in SUPPORT_LOSSES]
+        kept = [r for r in ran if all(r[key] == 0 for key, _ in SUPPORT_LOSSES)]
+        cells = [f"{sum(bool(r.get('success')) for r in g)} / {len(g)}" for g in [*lost, kept]]
+        table.append([c, *cells])
+    return (header, table) if table else None
+
+
+def _support_blocks(rows: list[dict]) -> list[tuple]:
+    table = support_table(rows)
+    if table is None:
+        return []
+    text = (
+        "Successes / runs of the planning controllers by whether a planning step found "
+        "the robot without support within the motors' limits: eq. 22 infeasible (the "
+        "torque-limited polytopes of the limbs in contact cannot carry M g between them) "
+        "or no limb in contact. The planner then holds its last plan."
+    )
+    return [("h2", "Success by support"), ("p", text), ("table", *table)]
+
+
 def _deadline_blocks(rows: list[dict]) -> list[tuple]:
     table = deadline_table(rows)
     if table is None:
@@ -320,6 +368,7 @@ def report_blocks(
         ("h2", "Paired differences of the success rates"),
         ("table", *paired_table(rows)),
         *_severity_blocks(rows),
+        *_support_blocks(rows),
         *_deadline_blocks(rows),
         ("h2", f"Worst {len(worst)} runs"),
         ("table", *worst_table(worst, out_dir)),
