@@ -85,20 +85,18 @@ def test_sideways_speed_is_along_the_walls_horizontal_tangent():
 
 def _largest_vertical_support(polytopes) -> float:
     """[N] The largest t with (0, 0, t) in the Minkowski sum of the polytopes {f : G f <= h}:
-    an LP of its own (Clp) over one force per limb."""
+    an LP of its own (Clp) over one force per limb, x = (f_1, ..., f_n, t)."""
+    n = len(polytopes)
     prog = MathematicalProgram()
-    t = prog.NewContinuousVariables(1, "t")[0]
-    total = np.zeros(3, dtype=object)
-    for c, p in polytopes.items():
-        f = prog.NewContinuousVariables(3, f"f_{c}")
-        prog.AddLinearConstraint(p.G_c, np.full(len(p.h_c), -np.inf), p.h_c, f)
-        total = total + f
-    for i in range(3):
-        prog.AddLinearEqualityConstraint(total[i] - (t if i == 2 else 0.0), 0.0)
-    prog.AddLinearCost(-t)
+    x = prog.NewContinuousVariables(3 * n + 1, "x")
+    for i, p in enumerate(polytopes.values()):
+        prog.AddLinearConstraint(p.G_c, np.full(len(p.h_c), -np.inf), p.h_c, x[3 * i : 3 * i + 3])
+    A = np.hstack([*([np.eye(3)] * n), -np.eye(3)[:, 2:]])  # sum_c f_c - (0, 0, t) = 0
+    prog.AddLinearEqualityConstraint(A, np.zeros(3), x)
+    prog.AddLinearCost(-x[-1])
     result = ClpSolver().Solve(prog)
     assert result.is_success()
-    return float(result.GetSolution(t))
+    return float(result.GetSolution(x[-1]))
 
 
 def test_a_failed_step_names_its_cause(wall_impact):
