@@ -16,6 +16,7 @@ from fallctl.errors import ScenarioError
 from fallctl.maths.controller import PHASES
 from fallctl.maths.planner import FAILURE_CAUSES, period_stats
 from fallctl.maths.servo_stability import capped_damping
+from fallctl.plant.trunk_aim import trunk_aim
 from fallctl.systems.pd import PdController, stiff_pd_gains
 from fallctl.systems.planner_stages import LmpcSystem
 from fallctl.systems.snapshot import DynamicsSystem, ImpactDetector
@@ -117,6 +118,7 @@ def _add_adaptive(builder, scene, scenario, x0, command_input, handles, with_pla
             with_planner=with_planner,
             config=scenario.controller_config(),
             standard_gains=(K0, B0),
+            trunk_aim=trunk_aim(plant, robot, x0[: plant.num_positions()]),
         ),
     )
     builder.Connect(snapshot, wbc.GetInputPort("dynamics.snapshot"))

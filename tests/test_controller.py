@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from fallctl.maths.controller import (
+    AIM_LIMIT_MARGIN_RAD,
     FALLBACK,
     HELD,
     IMPACT,
@@ -16,6 +17,8 @@ from fallctl.maths.controller import (
     ControllerConfig,
     PlannerStatus,
     RestAnchor,
+    TrunkAim,
+    aimed_posture,
     fallback_gains,
     next_phase,
     phase_tasks,
@@ -443,3 +446,42 @@ def test_fallback_gains_scale_with_the_config():
     K, B = fallback_gains(TAU_MAX, COMPLIANT, cfg)
     np.testing.assert_allclose(K, [300.0, 150.0, 0.0, 0.0])
     np.testing.assert_allclose(B, [50.0, 25.0, 0.0, 0.0])
+
+
+AIM = TrunkAim(joint=1, sign=1.0, radius_m=0.6, lower=-0.6, upper=0.6, lateral=np.array([0.0, 1.0]))
+
+
+def test_aimed_posture_turns_the_trunk_toward_the_slide_and_only_it():
+    """psi = v_lat T / r along the robot's left, antisymmetric in the velocity, no turn
+    for a velocity along the robot's heading; every other joint keeps q_init."""
+    config = ControllerConfig(aim_time_s=0.9, aim_max_rad=0.6)
+    q_init = np.array([0.3, 0.1, -0.2])
+    left = aimed_posture(q_init, AIM, [1.5, 0.2, -0.4], config)
+    right = aimed_posture(q_init, AIM, [1.5, -0.2, -0.4], config)
+    assert left[1] - q_init[1] == pytest.approx(0.2 * 0.9 / 0.6)
+    assert right[1] - q_init[1] == pytest.approx(-(left[1] - q_init[1]))
+    np.testing.assert_array_equal(left[[0, 2]], q_init[[0, 2]])
+    np.testing.assert_array_equal(aimed_posture(q_init, AIM, [2.0, 0.0, -1.0], config), q_init)
+    # A joint whose axis points down turns the other way for the same slide.
+    down = dataclasses.replace(AIM, sign=-1.0)
+    assert aimed_posture(q_init, down, [1.5, 0.2, 0.0], config)[1] == pytest.approx(q_init[1] - 0.3)
+
+
+def test_aimed_posture_is_capped_and_kept_inside_the_joint_limits():
+    q_init = np.array([0.3, 0.1, -0.2])
+    capped = ControllerConfig(aim_time_s=0.9, aim_max_rad=0.2)
+    assert aimed_posture(q_init, AIM, [0.0, 5.0, 0.0], capped)[1] == pytest.approx(0.3)
+    wide = ControllerConfig(aim_time_s=0.9, aim_max_rad=3.0)
+    assert aimed_posture(q_init, AIM, [0.0, 5.0, 0.0], wide)[1] == pytest.approx(
+        AIM.upper - AIM_LIMIT_MARGIN_RAD
+    )
+    assert aimed_posture(q_init, AIM, [0.0, -5.0, 0.0], wide)[1] == pytest.approx(
+        AIM.lower + AIM_LIMIT_MARGIN_RAD
+    )
+
+
+def test_without_an_aim_pre_holds_q_init():
+    q_init = np.array([0.3, 0.1, -0.2])
+    off = ControllerConfig(aim_time_s=0.0)
+    assert aimed_posture(q_init, AIM, [0.0, 0.5, 0.0], off) is q_init
+    assert aimed_posture(q_init, None, [0.0, 0.5, 0.0], ControllerConfig()) is q_init

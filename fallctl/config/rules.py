@@ -67,6 +67,8 @@ NON_NEGATIVE_KEYS = (
     "controller.w_posture_impact",
     "controller.impact_velocity_jump",
     "controller.rest_velocity_band",
+    "controller.aim_time_s",
+    "controller.aim_max_rad",
 )
 VECTOR_KEYS = ("push.direction", "push.point_m")
 PERIOD_KEYS = ("control_period_s", "mpc_period_s")

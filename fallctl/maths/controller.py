@@ -40,6 +40,12 @@ from fallctl.model.spec import LIMB_NAMES
 PRE, IMPACT, TRACK, REST = 0, 1, 2, 3
 PHASES = ("pre", "impact", "track", "rest")
 
+# PRE's trunk aim (ControllerConfig.aim_time_s, aim_max_rad; :func:`aimed_posture`).
+AIM_TIME_S = 0.85
+AIM_MAX_RAD = 0.6
+# Room left to the trunk yaw joint's limits [rad]: the stiff servo never drives it onto them.
+AIM_LIMIT_MARGIN_RAD = 0.02
+
 
 @dataclass(frozen=True)
 class ControllerConfig:
@@ -85,6 +91,23 @@ class ControllerConfig:
     limits, largest 3.26x: the QP then trades the sticking contacts for the CoM). 50, the
     middle of the plateau both robots share, is the default. Within the torque limits at 50:
     200 and 168 (200 and 172 at 10).
+    ``aim_time_s`` [s] and ``aim_max_rad`` [rad]: fallctl's pre-impact trunk aim, beyond
+    the paper (which takes the pre-impact posture as given): in PRE the trunk's yaw joint
+    turns toward the CoM's sideways motion, psi = v_lat aim_time_s / r, capped at
+    ``aim_max_rad`` and 0.02 rad inside the joint's limits (:func:`aimed_posture`; r: how
+    far the hands move sideways per radian of that joint; 0 turns it off). Why: a fall pushed
+    off the wall's normal slides along the wall after the impact and turns about the leading
+    hand. That peels the trailing hand off the wall and leaves the robot on its leading
+    foot, whose torque-limited polytope cannot carry M g (eq. 22 infeasible). Turned
+    toward the slide before the impact, the hands meet the wall where the slide carries the
+    CoM. On the 15 falls of campaigns/wall_mc.yaml that failed without it (adaptive-mpc),
+    psi = k v_lat [rad, v_lat in m/s] saved 2 with k = 0.4, 5 with 0.67, 8 with 1.0 and
+    11 with 1.5 (cap 0.8 rad; the HRP-4-class robot's joint stops at 0.61), 8 with 2.5
+    (cap 1.0), and 1 with the opposite sign (-0.67); with k = 0.67 and 1.0 none of the 25
+    falls that held with the largest sideways push was lost. Keeping the chest's world
+    heading instead (turning it against the base's yaw) saved 2. 1.5 rad s/m at the
+    HRP-4-class robot's r = 0.564 m is ``aim_time_s`` 0.85 s (the G1's r is 0.524 m:
+    1.62 rad s/m).
     ``w_gain``: gain minimisation;
     ``fallback_stiffness_s`` [1/rad] and ``fallback_damping_s`` [s/rad]: the compliant
     gains K = tau_max * fallback_stiffness_s, B = tau_max * fallback_damping_s used when a
@@ -165,6 +188,8 @@ class ControllerConfig:
     reach_limbs: tuple[str, ...] = LIMB_NAMES
     rest_band_s: float | None = 0.02
     rest_velocity_band: float = 0.3
+    aim_time_s: float = AIM_TIME_S
+    aim_max_rad: float = AIM_MAX_RAD
 
 
 @dataclass(frozen=True)
@@ -245,6 +270,46 @@ def rest_anchor(phase: int, anchor: RestAnchor | None, t: float, s, q_joints) ->
     if phase != REST or anchor is not None:
         return anchor
     return RestAnchor(t, np.array(s, float), np.array(q_joints, float))
+
+
+@dataclass(frozen=True)
+class TrunkAim:
+    """The joint PRE's trunk aim turns (a robot's fact, :mod:`fallctl.plant.trunk_aim`).
+
+    ``joint``: its index over the joints (table order); ``sign``: +1 when a positive angle
+    moves the hands toward the robot's left (its axis up, the hands in front), -1 when
+    toward its right; ``radius_m`` [m]: how far the hands' midpoint moves along the
+    robot's left per radian, at the pre-impact posture (the lever arm from the axis);
+    ``lower``, ``upper`` [rad]: its position limits; ``lateral``: the robot's left, a
+    horizontal unit vector (world x, y) at the pre-impact posture.
+    """
+
+    joint: int
+    sign: float
+    radius_m: float
+    lower: float
+    upper: float
+    lateral: np.ndarray
+
+
+def aimed_posture(q_init, aim: TrunkAim | None, com_velocity, config: ControllerConfig):
+    """PRE's posture reference [rad]: ``q_init`` with the trunk turned toward the slide.
+
+    psi = sign v_lat aim_time_s / r, capped at ``aim_max_rad``, v_lat [m/s] the CoM
+    velocity along ``aim.lateral``; the joint's reference q_init + psi is kept
+    AIM_LIMIT_MARGIN_RAD inside its limits. ``q_init`` itself without an aim joint or
+    with ``aim_time_s`` 0. fallctl's extension (ControllerConfig's docstring has why).
+    """
+    if aim is None or config.aim_time_s <= 0.0:
+        return q_init
+    v_lat = float(aim.lateral @ np.asarray(com_velocity, float)[:2])
+    psi = np.clip(v_lat * config.aim_time_s / aim.radius_m, -config.aim_max_rad, config.aim_max_rad)
+    q = np.array(q_init, float)
+    lo, hi = aim.lower + AIM_LIMIT_MARGIN_RAD, aim.upper - AIM_LIMIT_MARGIN_RAD
+    q[aim.joint] = np.clip(
+        q[aim.joint] + aim.sign * psi, min(lo, q[aim.joint]), max(hi, q[aim.joint])
+    )
+    return q
 
 
 @dataclass(frozen=True)

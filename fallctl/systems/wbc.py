@@ -31,6 +31,8 @@ from fallctl.maths.controller import (
     ControllerConfig,
     PlannerStatus,
     RestAnchor,
+    TrunkAim,
+    aimed_posture,
     next_phase,
     phase_tasks,
     rest_anchor,
@@ -89,6 +91,9 @@ class WholeBodyController(LeafSystem):
     [s], success, largest contact residual [m/s^2], the whole tick's wall time [s], from
     the snapshot's evaluation to the command, and the same tick's CPU time [s], this
     thread's: wall time less the waits for a core that other processes cause).
+    ``trunk_aim`` (:func:`fallctl.plant.trunk_aim.trunk_aim`, None: no aim): the joint
+    PRE's posture reference turns toward the CoM's sideways motion
+    (:func:`~fallctl.maths.controller.aimed_posture`).
     """
 
     def __init__(
@@ -103,6 +108,7 @@ class WholeBodyController(LeafSystem):
         with_planner: bool,
         config: ControllerConfig | None = None,
         standard_gains=None,
+        trunk_aim: TrunkAim | None = None,
     ):
         super().__init__()
         self.config = cfg = config or ControllerConfig()
@@ -122,6 +128,7 @@ class WholeBodyController(LeafSystem):
             config=cfg.wbqp,
         )
         self._q_init = np.asarray(q_init, float)
+        self._trunk_aim = trunk_aim
         zeros = np.zeros(n)
         K0, B0 = standard_gains if standard_gains is not None else (zeros, zeros)
         self._K_fixed, self._B_fixed = K0, B0
@@ -236,10 +243,13 @@ class WholeBodyController(LeafSystem):
         )
         rest = rest_anchor(phase, old.rest, t, snap.com, q)
         q_impact = self._q_ref.Eval(context)
+        q_pre = self._q_init
+        if phase == PRE:
+            q_pre = aimed_posture(self._q_init, self._trunk_aim, snap.com_velocity, cfg)
         plan = phase_tasks(
             phase,
             cfg,
-            q_init=self._q_init,
+            q_init=q_pre,
             q_impact=q_impact,
             com_now=snap.com,
             com_ref=com_ref,

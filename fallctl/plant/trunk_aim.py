@@ -1,0 +1,64 @@
+"""The joint that PRE's trunk aim turns (:class:`fallctl.maths.controller.TrunkAim`).
+
+The robot file names no such joint: the aim takes the joint of the ``trunk`` joint group
+whose axis is closest to vertical at the pre-impact posture (within 30 deg; the
+HRP-4-class robot's chest yaw, 8 deg off vertical with the chest pitched; the G1's waist
+yaw), so that any humanoid with a trunk yaw gets it and one without gets none.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import RevoluteJoint
+
+from fallctl.maths.controller import TrunkAim
+from fallctl.model.index import RobotIndex
+from fallctl.model.spec import HANDS
+
+TRUNK_GROUP = "trunk"
+MAX_AXIS_TILT_DEG = 30.0
+
+
+def trunk_aim(plant: MultibodyPlant, robot: RobotIndex, q) -> TrunkAim | None:
+    """The trunk's yaw joint, its reach to the hands and the robot's left, at posture ``q``.
+
+    ``q``: the plant's positions [rad, m] (the pre-impact state). None when no revolute
+    joint of the ``trunk`` group has its axis within ``MAX_AXIS_TILT_DEG`` of vertical.
+    """
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, np.asarray(q, float))
+    best = None
+    for i, j in enumerate(robot.spec.joints):
+        joint = plant.GetJointByName(j.name)
+        if j.group != TRUNK_GROUP or not isinstance(joint, RevoluteJoint):
+            continue
+        X = joint.frame_on_child().CalcPoseInWorld(context)
+        axis = X.rotation().multiply(joint.revolute_axis())
+        if abs(axis[2]) >= math.cos(math.radians(MAX_AXIS_TILT_DEG)):
+            if best is None or abs(axis[2]) > abs(best[1][2]):
+                best = (i, axis, X.translation(), joint)
+    if best is None:
+        return None
+    i, axis, origin, joint = best
+    hands = np.mean(
+        [
+            plant.GetFrameByName(robot.spec.limb(h).ee_frame).CalcPoseInWorld(context).translation()
+            for h in HANDS
+        ],
+        axis=0,
+    )
+    base = plant.GetBodyByName(robot.spec.root).EvalPoseInWorld(context).rotation().matrix()
+    left = base[:2, 1] / np.linalg.norm(base[:2, 1])
+    # The hands' velocity along the robot's left per unit joint rate: its lever arm.
+    lever = float(np.cross(axis, hands - origin)[:2] @ left)
+    return TrunkAim(
+        joint=i,
+        sign=float(np.sign(lever)),
+        radius_m=abs(lever),
+        lower=float(joint.position_lower_limits()[0]),
+        upper=float(joint.position_upper_limits()[0]),
+        lateral=left,
+    )
