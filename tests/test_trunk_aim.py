@@ -14,6 +14,8 @@ from fallctl.diagrams.wall_fall import MakeFallDiagram
 from fallctl.model.spec import HANDS
 from fallctl.plant.trunk_aim import MAX_AXIS_TILT_DEG, TRUNK_GROUP, trunk_aim
 
+AIM = 0.85  # [s] controller.aim_time_s as measured on campaigns/wall_mc.yaml (off by default)
+
 
 def _hands_midpoint(plant, robot, context):
     frames = [plant.GetFrameByName(robot.spec.limb(h).ee_frame) for h in HANDS]
@@ -52,7 +54,7 @@ def test_a_sideways_push_turns_the_trunk_toward_the_slide_before_the_impact(side
     by the launch the trunk has turned the same way, and not with the aim off."""
     base = load_scenario()
     turned = {}
-    for aim_time in (base.controller.aim_time_s, 0.0):
+    for aim_time in (AIM, 0.0):
         scenario = apply_variant(
             base, {"push.direction": [1.0, sideways, 0.0], "controller.aim_time_s": aim_time}
         )
@@ -71,6 +73,6 @@ def test_a_sideways_push_turns_the_trunk_toward_the_slide_before_the_impact(side
         )
         assert np.sign(v_lat) == np.sign(sideways)
         turned[aim_time] = aim.sign * (q[i] - fall.x0[i])
-    assert np.sign(turned[base.controller.aim_time_s]) == np.sign(sideways)
-    assert abs(turned[base.controller.aim_time_s]) > 0.1
-    assert abs(turned[0.0]) < 0.25 * abs(turned[base.controller.aim_time_s])
+    assert np.sign(turned[AIM]) == np.sign(sideways)
+    assert abs(turned[AIM]) > 0.1
+    assert abs(turned[0.0]) < 0.25 * abs(turned[AIM])

@@ -40,8 +40,9 @@ from fallctl.model.spec import LIMB_NAMES
 PRE, IMPACT, TRACK, REST = 0, 1, 2, 3
 PHASES = ("pre", "impact", "track", "rest")
 
-# PRE's trunk aim (ControllerConfig.aim_time_s, aim_max_rad; :func:`aimed_posture`).
-AIM_TIME_S = 0.85
+# PRE's trunk aim (ControllerConfig.aim_time_s, aim_max_rad; :func:`aimed_posture`): off
+# by default; 0.85 s is the value measured on campaigns/wall_mc.yaml (the docstring's).
+AIM_TIME_S = 0.0
 AIM_MAX_RAD = 0.6
 # Room left to the trunk yaw joint's limits [rad]: the stiff servo never drives it onto them.
 AIM_LIMIT_MARGIN_RAD = 0.02
@@ -95,19 +96,30 @@ class ControllerConfig:
     the paper (which takes the pre-impact posture as given): in PRE the trunk's yaw joint
     turns toward the CoM's sideways motion, psi = v_lat aim_time_s / r, capped at
     ``aim_max_rad`` and 0.02 rad inside the joint's limits (:func:`aimed_posture`; r: how
-    far the hands move sideways per radian of that joint; 0 turns it off). Why: a fall pushed
-    off the wall's normal slides along the wall after the impact and turns about the leading
-    hand. That peels the trailing hand off the wall and leaves the robot on its leading
-    foot, whose torque-limited polytope cannot carry M g (eq. 22 infeasible). Turned
-    toward the slide before the impact, the hands meet the wall where the slide carries the
-    CoM. On the 15 falls of campaigns/wall_mc.yaml that failed without it (adaptive-mpc),
+    far the hands move sideways per radian of that joint; 0, the default, turns it off).
+    Why: a fall pushed off the wall's normal slides along the wall after the impact and
+    turns about the leading hand. That peels the trailing hand off the wall and leaves the
+    robot on its leading foot, whose torque-limited polytope cannot carry M g (eq. 22
+    infeasible). Turned toward the slide before the impact, the robot keeps both feet down:
+    in the 10 falls of campaigns/wall_mc.yaml that the aim saves, both feet are down a
+    median 0.47 of the first second after the impact against 0.0 without it, and their
+    planning steps with eq. 22 infeasible fall from 99 to 21, those with no limb in contact
+    from 74 to 0. On the 15 falls of campaigns/wall_mc.yaml that failed without it (adaptive-mpc),
     psi = k v_lat [rad, v_lat in m/s] saved 2 with k = 0.4, 5 with 0.67, 8 with 1.0 and
     11 with 1.5 (cap 0.8 rad; the HRP-4-class robot's joint stops at 0.61), 8 with 2.5
     (cap 1.0), and 1 with the opposite sign (-0.67); with k = 0.67 and 1.0 none of the 25
     falls that held with the largest sideways push was lost. Keeping the chest's world
     heading instead (turning it against the base's yaw) saved 2. 1.5 rad s/m at the
     HRP-4-class robot's r = 0.564 m is ``aim_time_s`` 0.85 s (the G1's r is 0.524 m:
-    1.62 rad s/m).
+    1.62 rad s/m). With 0.85 s on the 200 falls of campaigns/wall_mc.yaml: 195 rest
+    without a trunk or head strike against 185 (10 gained, none lost), all 200 within the
+    torque limits, success 97.5 %. It does not carry over, so it is off by default (0): on
+    campaigns/wall_wide.yaml's 100 falls (never used to choose) 84 against 86 (5 gained,
+    7 lost; 5 of the 7 on walls yawed -9 to -15 deg: of the 34 falls with the wall yawed
+    -5 to -15 deg, 24 against 28),
+    and on the G1's 200 (campaigns/g1_wall_mc.yaml) 129 against 141 (9 gained, 21 lost),
+    157 within the limits against 168. The CoM velocity along the wall's horizontal tangent
+    in place of the robot's left did worse on wall_wide.yaml: 78 (4 gained, 12 lost).
     ``w_gain``: gain minimisation;
     ``fallback_stiffness_s`` [1/rad] and ``fallback_damping_s`` [s/rad]: the compliant
     gains K = tau_max * fallback_stiffness_s, B = tau_max * fallback_damping_s used when a
