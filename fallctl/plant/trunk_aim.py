@@ -20,13 +20,15 @@ from fallctl.model.spec import HANDS
 
 TRUNK_GROUP = "trunk"
 MAX_AXIS_TILT_DEG = 30.0
+MIN_LEVER_M = 0.05
 
 
 def trunk_aim(plant: MultibodyPlant, robot: RobotIndex, q) -> TrunkAim | None:
     """The trunk's yaw joint, its reach to the hands and the robot's left, at posture ``q``.
 
     ``q``: the plant's positions [rad, m] (the pre-impact state). None when no revolute
-    joint of the ``trunk`` group has its axis within ``MAX_AXIS_TILT_DEG`` of vertical.
+    joint of the ``trunk`` group has its axis within ``MAX_AXIS_TILT_DEG`` of vertical, or
+    when the hands move less than ``MIN_LEVER_M`` sideways per radian of it.
     """
     context = plant.CreateDefaultContext()
     plant.SetPositions(context, np.asarray(q, float))
@@ -54,6 +56,8 @@ def trunk_aim(plant: MultibodyPlant, robot: RobotIndex, q) -> TrunkAim | None:
     left = base[:2, 1] / np.linalg.norm(base[:2, 1])
     # The hands' velocity along the robot's left per unit joint rate: its lever arm.
     lever = float(np.cross(axis, hands - origin)[:2] @ left)
+    if abs(lever) < MIN_LEVER_M:  # the hands on the axis: turning it cannot aim them
+        return None
     return TrunkAim(
         joint=i,
         sign=float(np.sign(lever)),
