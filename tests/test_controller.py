@@ -462,7 +462,7 @@ def test_aimed_posture_turns_the_trunk_toward_the_slide_and_only_it():
     assert right[1] - q_init[1] == pytest.approx(-(left[1] - q_init[1]))
     np.testing.assert_array_equal(left[[0, 2]], q_init[[0, 2]])
     np.testing.assert_array_equal(aimed_posture(q_init, AIM, [2.0, 0.0, -1.0], config), q_init)
-    # A joint whose axis points down turns the other way for the same slide.
+    # A joint whose positive angle moves the hands to the right turns the other way.
     down = dataclasses.replace(AIM, sign=-1.0)
     assert aimed_posture(q_init, down, [1.5, 0.2, 0.0], config)[1] == pytest.approx(q_init[1] - 0.3)
 

@@ -265,30 +265,23 @@ def support_table(rows: list[dict]) -> tuple[list[str], list[list[str]]] | None:
     return (header, table) if table else None
 
 
-def _support_blocks(rows: list[dict]) -> list[tuple]:
-    table = support_table(rows)
-    if table is None:
-        return []
-    text = (
-        "Successes / runs of the planning controllers by whether a planning step found "
-        "the robot without support within the motors' limits: eq. 22 infeasible (the "
-        "torque-limited polytopes of the limbs in contact cannot carry M g between them) "
-        "or no limb in contact. The planner then holds its last plan."
-    )
-    return [("h2", "Success by support"), ("p", text), ("table", *table)]
+SUPPORT_TEXT = (
+    "Successes / runs of the planning controllers by whether a planning step found "
+    "the robot without support within the motors' limits: eq. 22 infeasible (the "
+    "torque-limited polytopes of the limbs in contact cannot carry M g between them) "
+    "or no limb in contact. The planner then holds its last plan."
+)
+DEADLINE_TEXT = (
+    "Each planning step and whole-body QP tick times itself (summary.json); a step "
+    "over the planner's period or a tick over the control period would have missed its "
+    "deadline on the robot (the simulation applies it all the same). The CPU time "
+    "leaves out the waits for a core that the campaign's other runs cause."
+)
 
 
-def _deadline_blocks(rows: list[dict]) -> list[tuple]:
-    table = deadline_table(rows)
-    if table is None:
-        return []
-    text = (
-        "Each planning step and whole-body QP tick times itself (summary.json); a step "
-        "over the planner's period or a tick over the control period would have missed its "
-        "deadline on the robot (the simulation applies it all the same). The CPU time "
-        "leaves out the waits for a core that the campaign's other runs cause."
-    )
-    return [("h2", "Deadlines"), ("p", text), ("table", *table)]
+def _table_section(title: str, text: str, table) -> list[tuple]:
+    """A heading, its paragraph and its table; nothing when the table is None."""
+    return [] if table is None else [("h2", title), ("p", text), ("table", *table)]
 
 
 def worst_table(worst: list[dict], out_dir: Path) -> tuple[list[str], list[list[str]]]:
@@ -337,15 +330,6 @@ def _vary_items(spec: CampaignSpec) -> list[str]:
     return items or ["nothing: every sample is the base scenario"]
 
 
-def _severity_blocks(rows: list[dict]) -> list[tuple]:
-    blocks = []
-    for measure in SEVERITIES:
-        table = severity_table(rows, measure)
-        if table is not None:
-            blocks += [("h2", measure.title), ("p", measure.text), ("table", *table)]
-    return blocks
-
-
 def report_blocks(
     spec: CampaignSpec, rows: list[dict], worst: list[dict], plots: dict, out_dir: Path
 ) -> list:
@@ -367,9 +351,13 @@ def report_blocks(
         ("table", *success_table(rows, spec.max_torque_ratio)),
         ("h2", "Paired differences of the success rates"),
         ("table", *paired_table(rows)),
-        *_severity_blocks(rows),
-        *_support_blocks(rows),
-        *_deadline_blocks(rows),
+        *(
+            block
+            for m in SEVERITIES
+            for block in _table_section(m.title, m.text, severity_table(rows, m))
+        ),
+        *_table_section("Success by support", SUPPORT_TEXT, support_table(rows)),
+        *_table_section("Deadlines", DEADLINE_TEXT, deadline_table(rows)),
         ("h2", f"Worst {len(worst)} runs"),
         ("table", *worst_table(worst, out_dir)),
     ]

@@ -104,22 +104,22 @@ class ControllerConfig:
     in the 10 falls of campaigns/wall_mc.yaml that the aim saves, both feet are down a
     median 0.47 of the first second after the impact against 0.0 without it, and their
     planning steps with eq. 22 infeasible fall from 99 to 21, those with no limb in contact
-    from 74 to 0. On the 15 falls of campaigns/wall_mc.yaml that failed without it (adaptive-mpc),
-    psi = k v_lat [rad, v_lat in m/s] saved 2 with k = 0.4, 5 with 0.67, 8 with 1.0 and
-    11 with 1.5 (cap 0.8 rad; the HRP-4-class robot's joint stops at 0.61), 8 with 2.5
-    (cap 1.0), and 1 with the opposite sign (-0.67); with k = 0.67 and 1.0 none of the 25
-    falls that held with the largest sideways push was lost. Keeping the chest's world
-    heading instead (turning it against the base's yaw) saved 2. 1.5 rad s/m at the
+    from 74 to 0. On the 15 falls of campaigns/wall_mc.yaml that failed without it
+    (adaptive-mpc), psi = k v_lat [rad, v_lat in m/s] saved 2 with k = 0.4, 5 with 0.67, 8
+    with 1.0 and 11 with 1.5 (cap 0.8 rad; the HRP-4-class robot's joint stops at 0.61), 8
+    with 2.5 (cap 1.0), and 1 with the opposite sign (-0.67); with k = 0.67 and 1.0 none of
+    the 25 falls that held with the largest sideways push was lost. Keeping the chest's
+    world heading instead (turning it against the base's yaw) saved 2. 1.5 rad s/m at the
     HRP-4-class robot's r = 0.564 m is ``aim_time_s`` 0.85 s (the G1's r is 0.524 m:
     1.62 rad s/m). With 0.85 s on the 200 falls of campaigns/wall_mc.yaml: 195 rest
     without a trunk or head strike against 185 (10 gained, none lost), all 200 within the
     torque limits, success 97.5 %. It does not carry over, so it is off by default (0): on
     campaigns/wall_wide.yaml's 100 falls (never used to choose) 84 against 86 (5 gained,
     7 lost; 5 of the 7 on walls yawed -9 to -15 deg: of the 34 falls with the wall yawed
-    -5 to -15 deg, 24 against 28),
-    and on the G1's 200 (campaigns/g1_wall_mc.yaml) 129 against 141 (9 gained, 21 lost),
-    157 within the limits against 168. The CoM velocity along the wall's horizontal tangent
-    in place of the robot's left did worse on wall_wide.yaml: 78 (4 gained, 12 lost).
+    -5 to -15 deg, 24 against 28), and on the G1's 200 (campaigns/g1_wall_mc.yaml) 129
+    against 141 (9 gained, 21 lost), 157 within the limits against 168. The CoM velocity
+    along the wall's horizontal tangent in place of the robot's left did worse on
+    wall_wide.yaml: 78 (4 gained, 12 lost).
     ``w_gain``: gain minimisation;
     ``fallback_stiffness_s`` [1/rad] and ``fallback_damping_s`` [s/rad]: the compliant
     gains K = tau_max * fallback_stiffness_s, B = tau_max * fallback_damping_s used when a
@@ -307,6 +307,7 @@ class TrunkAim:
 def aimed_posture(q_init, aim: TrunkAim | None, com_velocity, config: ControllerConfig):
     """PRE's posture reference [rad]: ``q_init`` with the trunk turned toward the slide.
 
+    The reference of eq. 1's posture task in PRE, and of the stiff servos there.
     psi = sign v_lat aim_time_s / r, capped at ``aim_max_rad``, v_lat [m/s] the CoM
     velocity along ``aim.lateral``; the joint's reference q_init + psi is kept
     AIM_LIMIT_MARGIN_RAD inside its limits. ``q_init`` itself without an aim joint or

@@ -288,8 +288,9 @@ class LmpcSystem(LeafSystem):
         else:
             new.n_fallbacks += 1
             if step.cause in FAILURE_CAUSES:
-                i = FAILURE_CAUSES.index(step.cause)
-                new.fallback_causes = tuple(n + (j == i) for j, n in enumerate(old.fallback_causes))
+                counts = list(old.fallback_causes)
+                counts[FAILURE_CAUSES.index(step.cause)] += 1
+                new.fallback_causes = tuple(counts)
             if len(old.events) < 20:
                 new.events = old.events + [(t, step.reason)]
             held = "holding the last plan" if old.trajectory is not None else "no plan yet"
