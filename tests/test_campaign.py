@@ -18,6 +18,7 @@ import yaml
 from fallctl.app.campaign import is_success, run_campaign
 from fallctl.app.campaign_report import (
     SIDEWAYS_SPEED,
+    TIPPING_IMPULSE,
     deadline_table,
     severity_table,
     support_table,
@@ -265,6 +266,27 @@ def test_sideways_speed_table_bands_in_metres_per_second():
         "no sideways speed"
     ]
     assert table == [["adaptive-mpc", "1 / 1", "1 / 1", "0 / 1", "0 / 1", "-"]]
+
+
+def test_tipping_impulse_table_bands_a_pd_only_campaign():
+    """The push's tipping impulse is every arm's (the scene's, not a plan's): a campaign
+    of pd alone has the table, and an impulse of 0 falls in the first band."""
+    impulses = [0.0, 0.0, 1.0, 3.0, 12.0]
+    rows = [
+        {"sample": f"s{i}", "controller": "pd", "status": "ok", "success": i < 3}
+        | {"tipping_impulse_Nms": v}
+        for i, v in enumerate(impulses)
+    ]
+    header, table = severity_table(rows, TIPPING_IMPULSE)
+    assert header[1:] == [
+        "0-0.5 N m s",
+        "0.5-2 N m s",
+        "2-4 N m s",
+        "4-8 N m s",
+        ">= 8 N m s",
+        "no tipping impulse",
+    ]
+    assert table == [["pd", "2 / 2", "1 / 1", "0 / 1", "-", "0 / 1", "-"]]
 
 
 def test_deadline_table_sums_the_runs_by_wall_and_cpu_clock():

@@ -100,7 +100,7 @@ def paired_table(rows: list[dict]) -> tuple[list[str], list[list[str]]]:
 
 @dataclass(frozen=True)
 class Severity:
-    """A per-sample severity column of the planning arms (runs.FIRST_PLAN_COLUMNS), banded.
+    """A per-sample severity column (runs.FIRST_PLAN_COLUMNS, runs.PUSH_COLUMNS), banded.
 
     ``name`` names the measure (the report's heading is "Success by <name>"), ``bands``
     are the band edges in the column's unit (SI), ``scale`` and ``unit`` how the header
@@ -144,7 +144,20 @@ SIDEWAYS_SPEED = Severity(
     "plan (its horizontal tangent), which no normal force brakes: only friction does, "
     "while the robot must also stop rolling about its feet.",
 )
-SEVERITIES = (BRAKING_DISTANCE, SIDEWAYS_SPEED)
+# On the 200 falls of campaigns/wall_mc.yaml adaptive-mpc failed on none of the 114 with
+# no tipping impulse, on 9 of the 12 from 8 N m s on (fallctl.maths.tipping).
+TIPPING_IMPULSE = Severity(
+    "tipping_impulse_Nms",
+    "tipping impulse",
+    (0.0, 0.5, 2.0, 4.0, 8.0, float("inf")),
+    1.0,
+    "N m s",
+    "Successes / runs per band of the push's tipping impulse: its moment about the "
+    "leading sole's outer edge beyond gravity's, times its duration, the roll momentum "
+    "that lifts the trailing foot (0: the push cannot tip the robot onto one foot; "
+    "fallctl.maths.tipping, at the initial state, the same for every controller).",
+)
+SEVERITIES = (BRAKING_DISTANCE, SIDEWAYS_SPEED, TIPPING_IMPULSE)
 
 
 def sample_severities(rows: list[dict], column: str) -> dict[str, float | None]:
@@ -161,9 +174,10 @@ def severity_table(
 ) -> tuple[list[str], list[list[str]]] | None:
     """Successes / runs of every controller per band of the sample's severity ``measure``.
 
-    The measure is the planning arm's (e.g. the braking distance |sdot0| / (2 k) at its
-    first plan), so every controller is read against the same severity of the same fall.
-    None when no arm has it.
+    The measure is the sample's: the planning arm's (e.g. the braking distance |sdot0| /
+    (2 k) at its first plan) or the push's (its tipping impulse, the same in every arm), so
+    every controller is read against the same severity of the same fall. None when no arm
+    has it.
     """
     distance = sample_severities(rows, measure.column)
     if not distance:
@@ -393,6 +407,7 @@ __all__ = [
     "report_blocks",
     "SEVERITIES",
     "Severity",
+    "TIPPING_IMPULSE",
     "sample_severities",
     "severity_table",
     "success_rates",

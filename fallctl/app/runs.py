@@ -82,7 +82,13 @@ def fall_row(
         "wall_time_s": s["wall_time_s"],
     }
     row.update(metrics.as_row())
-    row.update({k: s[k] for k in DEADLINE_COLUMNS + FIRST_PLAN_COLUMNS + STOP_COLUMNS if k in s})
+    row.update(
+        {
+            k: s[k]
+            for k in DEADLINE_COLUMNS + FIRST_PLAN_COLUMNS + PUSH_COLUMNS + STOP_COLUMNS
+            if k in s
+        }
+    )
     return row
 
 
@@ -128,6 +134,10 @@ FIRST_PLAN_COLUMNS = (
     "first_plan_sideways_speed_mps",
 )
 
+# How hard the push tips the robot onto one foot (every controller: the scene's and the
+# push's, before any control acts; fallctl.maths.tipping).
+PUSH_COLUMNS = ("tipping_impulse_Nms",)
+
 # When the adaptive controllers left their compliant phase and by which rule ("stop
 # speed", or "creep": fallctl.maths.lmpc.recombine.stopping_rule), so a campaign tells
 # the falls that stopped by creeping (pd and low-pd have no such phase: empty cells).
@@ -143,6 +153,7 @@ def exception_message(exc: BaseException) -> str:
 __all__ = [
     "DEADLINE_COLUMNS",
     "FIRST_PLAN_COLUMNS",
+    "PUSH_COLUMNS",
     "STOP_COLUMNS",
     "exception_message",
     "fall_row",

@@ -19,6 +19,7 @@ from fallctl.config import Scenario
 from fallctl.diagrams.wall_fall import SIGNALS, MakeFallDiagram
 from fallctl.errors import NonFiniteInputError
 from fallctl.plant.scene import check_initial_clearance
+from fallctl.plant.tipping import push_tipping_impulse
 
 
 @dataclass
@@ -193,6 +194,9 @@ def run_fall(
             "nan_detected": bool(nan_at),
             "nan_time_s": nan_at[0] if nan_at else None,
             "error": error,
+            "tipping_impulse_Nms": push_tipping_impulse(
+                plant, robot, fall.x0[: plant.num_positions()], fall.push
+            ),
         }
     )
     summary.update(fall.extras.get("summary", lambda c, logs: {})(context, logs))
