@@ -118,7 +118,7 @@ def _add_adaptive(builder, scene, scenario, x0, command_input, handles, with_pla
             with_planner=with_planner,
             config=scenario.controller_config(),
             standard_gains=(K0, B0),
-            trunk_aim=trunk_aim(plant, robot, x0[: plant.num_positions()]),
+            trunk_aim=trunk_aim(plant, robot, x0[: plant.num_positions()], scene.surfaces),
         ),
     )
     builder.Connect(snapshot, wbc.GetInputPort("dynamics.snapshot"))

@@ -480,6 +480,23 @@ def test_aimed_posture_is_capped_and_kept_inside_the_joint_limits():
     )
 
 
+def test_the_aim_never_turns_past_the_wall_s_line():
+    """On a wall yawed the push's way the aim is unchanged; yawed against it, the turn
+    stops at the wall's line (psi + wall_yaw), and when the wall is yawed more than the
+    aim would turn, there is no turn (the push's yaw already faces the chest to it)."""
+    config = ControllerConfig(aim_time_s=0.9, aim_max_rad=0.6)
+    q_init = np.array([0.3, 0.1, -0.2])
+    psi = 0.2 * 0.9 / 0.6
+    v = [1.5, 0.2, 0.0]
+    for wall_yaw, turn in ((0.2, psi), (0.0, psi), (-0.1, psi - 0.1), (-0.5, 0.0)):
+        yawed = dataclasses.replace(AIM, wall_yaw=wall_yaw)
+        assert aimed_posture(q_init, yawed, v, config)[1] - q_init[1] == pytest.approx(turn)
+        mirrored = aimed_posture(
+            q_init, dataclasses.replace(AIM, wall_yaw=-wall_yaw), [1.5, -0.2, 0.0], config
+        )
+        assert mirrored[1] - q_init[1] == pytest.approx(-turn)
+
+
 def test_without_an_aim_pre_holds_q_init():
     q_init = np.array([0.3, 0.1, -0.2])
     off = ControllerConfig(aim_time_s=0.0)

@@ -11,10 +11,11 @@ from fallctl.app.variants import apply_variant
 from fallctl.config import load_scenario
 from fallctl.diagrams.stepping import simulate_fall
 from fallctl.diagrams.wall_fall import MakeFallDiagram
+from fallctl.maths.controller import AIM_TIME_S
 from fallctl.model.spec import HANDS
 from fallctl.plant.trunk_aim import MAX_AXIS_TILT_DEG, TRUNK_GROUP, trunk_aim
 
-AIM = 0.85  # [s] controller.aim_time_s as measured on campaigns/wall_mc.yaml (off by default)
+AIM = AIM_TIME_S  # [s] controller.aim_time_s, the default
 
 
 def _hands_midpoint(plant, robot, context):
@@ -76,3 +77,23 @@ def test_a_sideways_push_turns_the_trunk_toward_the_slide_before_the_impact(side
     assert np.sign(turned[AIM]) == np.sign(sideways)
     assert abs(turned[AIM]) > 0.1
     assert abs(turned[0.0]) < 0.25 * abs(turned[AIM])
+
+
+@pytest.mark.parametrize("robot_name", [None, "g1"], ids=["hrp4_class", "g1"])
+def test_the_wall_s_yaw_is_read_from_its_normal_and_a_level_floor_has_none(robot_name):
+    """A wall set 12 deg to the robot's left (and inclined 15 deg) squares the chest at
+    +12 deg; with no wall the hands' surface is missing and the aim has no wall yaw."""
+    for yaw, expected in ((12.0, math.radians(12.0)), (-7.0, math.radians(-7.0))):
+        scenario = apply_variant(
+            load_scenario(robot=robot_name), {"wall.yaw_deg": yaw, "wall.angle_deg": 15.0}
+        )
+        fall = MakeFallDiagram(scenario, "adaptive-mpc")
+        plant = fall.scene.plant
+        q0 = fall.x0[: plant.num_positions()]
+        aim = trunk_aim(plant, fall.scene.robot, q0, fall.scene.surfaces)
+        assert aim.wall_yaw == pytest.approx(expected, abs=1e-9)
+    scenario = apply_variant(load_scenario(robot=robot_name), {"wall.enabled": False})
+    fall = MakeFallDiagram(scenario, "adaptive-mpc")
+    plant = fall.scene.plant
+    q0 = fall.x0[: plant.num_positions()]
+    assert trunk_aim(plant, fall.scene.robot, q0, fall.scene.surfaces).wall_yaw is None

@@ -40,9 +40,9 @@ from fallctl.model.spec import LIMB_NAMES
 PRE, IMPACT, TRACK, REST = 0, 1, 2, 3
 PHASES = ("pre", "impact", "track", "rest")
 
-# PRE's trunk aim (ControllerConfig.aim_time_s, aim_max_rad; :func:`aimed_posture`): off
-# by default; 0.85 s is the value measured on campaigns/wall_mc.yaml (the docstring's).
-AIM_TIME_S = 0.0
+# PRE's trunk aim (ControllerConfig.aim_time_s, aim_max_rad; :func:`aimed_posture`): 0.38 s
+# is 0.67 rad per m/s of sideways CoM speed on the HRP-4-class robot (the docstring's).
+AIM_TIME_S = 0.38
 AIM_MAX_RAD = 0.6
 # Room left to the trunk yaw joint's limits [rad]: the stiff servo never drives it onto them.
 AIM_LIMIT_MARGIN_RAD = 0.02
@@ -95,31 +95,34 @@ class ControllerConfig:
     ``aim_time_s`` [s] and ``aim_max_rad`` [rad]: fallctl's pre-impact trunk aim, beyond
     the paper (which takes the pre-impact posture as given): in PRE the trunk's yaw joint
     turns toward the CoM's sideways motion, psi = v_lat aim_time_s / r, capped at
-    ``aim_max_rad`` and 0.02 rad inside the joint's limits (:func:`aimed_posture`; r: how
-    far the hands move sideways per radian of that joint; 0, the default, turns it off).
-    Why: a fall pushed off the wall's normal slides along the wall after the impact and
-    turns about the leading hand. That peels the trailing hand off the wall and leaves the
-    robot on its leading foot, whose torque-limited polytope cannot carry M g (eq. 22
-    infeasible). Turned toward the slide before the impact, the robot keeps both feet down:
-    in the 10 falls of campaigns/wall_mc.yaml that the aim saves, both feet are down a
-    median 0.47 of the first second after the impact against 0.0 without it, and their
-    planning steps with eq. 22 infeasible fall from 99 to 21, those with no limb in contact
-    from 74 to 0. On the 15 falls of campaigns/wall_mc.yaml that failed without it
-    (adaptive-mpc), psi = k v_lat [rad, v_lat in m/s] saved 2 with k = 0.4, 5 with 0.67, 8
-    with 1.0 and 11 with 1.5 (cap 0.8 rad; the HRP-4-class robot's joint stops at 0.61), 8
-    with 2.5 (cap 1.0), and 1 with the opposite sign (-0.67); with k = 0.67 and 1.0 none of
-    the 25 falls that held with the largest sideways push was lost. Keeping the chest's
-    world heading instead (turning it against the base's yaw) saved 2. 1.5 rad s/m at the
-    HRP-4-class robot's r = 0.564 m is ``aim_time_s`` 0.85 s (the G1's r is 0.524 m:
-    1.62 rad s/m). With 0.85 s on the 200 falls of campaigns/wall_mc.yaml: 195 rest
-    without a trunk or head strike against 185 (10 gained, none lost), all 200 within the
-    torque limits, success 97.5 %. It does not carry over, so it is off by default (0): on
-    campaigns/wall_wide.yaml's 100 falls (never used to choose) 84 against 86 (5 gained,
-    7 lost; 5 of the 7 on walls yawed -9 to -15 deg: of the 34 falls with the wall yawed
-    -5 to -15 deg, 24 against 28), and on the G1's 200 (campaigns/g1_wall_mc.yaml) 129
-    against 141 (9 gained, 21 lost), 157 within the limits against 168. The CoM velocity
-    along the wall's horizontal tangent in place of the robot's left did worse on
-    wall_wide.yaml: 78 (4 gained, 12 lost).
+    ``aim_max_rad``, never past the line of a yawed wall (psi is kept between 0 and psi +
+    wall_yaw) and 0.02 rad inside the joint's limits (:func:`aimed_posture`; r: how far
+    the hands move sideways per radian of that joint; 0 turns it off).
+    Why: the push acts behind the trunk's yaw axis, so its sideways part also yaws the
+    robot, and the hands land one after the other; the first takes the impact alone, the
+    robot turns about it, the trailing hand peels off and the robot is left on its
+    leading foot, whose torque-limited polytope cannot carry M g (eq. 22 infeasible).
+    Turned toward the slide, the chest undoes that yaw: in 7 of the 10 falls of
+    campaigns/wall_mc.yaml that the aim at 0.85 s saves, the hands' impulses over the first
+    50 ms become nearly equal (|J_lh - J_rh| / (J_lh + J_rh) from 0.40-1.00 to 0.05-0.25),
+    both feet are down a median 0.47 of the first second after the impact (0.0 without
+    it), and the planning steps with eq. 22 infeasible fall from 99 to 21. On a wall
+    yawed against the push the push's yaw already turns the chest toward the wall, and
+    turning it back made one hand land first: hence the wall clip.
+    The gain: on the 15 falls of campaigns/wall_mc.yaml that failed without the aim,
+    psi = k v_lat [rad, v_lat in m/s] saved 2 with k = 0.4, 5 with 0.67, 8 with 1.0 and
+    11 with 1.5, 8 with 2.5 and 1 with the opposite sign (-0.67); with k = 0.67 and 1.0
+    none of the 25 falls that held with the largest sideways push was lost. The default
+    0.38 s is k = 0.67 at the HRP-4-class robot's r = 0.564 m, the largest tried that
+    lost none of the 25; 0.85 s (k = 1.5), the best on wall_mc.yaml alone, lost falls on
+    the sets it was not chosen on. Rests without a trunk or head strike (adaptive-mpc)
+    against the aim off: campaigns/wall_mc.yaml 189 against 185 (4 gained, none lost);
+    campaigns/wall_wide.yaml, never used to choose, 87 against 86 (default arm), 80
+    against 80 (paper's law), 86 against 84 (arms); the G1's 200 (campaigns/g1_wall_mc.yaml)
+    148 against 141 (14 gained, 7 lost), 169 within the torque limits against 168.
+    Without the wall clip, 0.38 s gave 190 on wall_mc.yaml but 84 against 86 on
+    wall_wide.yaml (its 4 losses all on walls yawed 9-14 deg against the push), and
+    0.85 s gave 195, 84 and 129 against 141 on the G1.
     ``w_gain``: gain minimisation;
     ``fallback_stiffness_s`` [1/rad] and ``fallback_damping_s`` [s/rad]: the compliant
     gains K = tau_max * fallback_stiffness_s, B = tau_max * fallback_damping_s used when a
@@ -293,7 +296,9 @@ class TrunkAim:
     toward its right; ``radius_m`` [m]: how far the hands' midpoint moves along the
     robot's left per radian, at the pre-impact posture (the lever arm from the axis);
     ``lower``, ``upper`` [rad]: its position limits; ``lateral``: the robot's left, a
-    horizontal unit vector (world x, y) at the pre-impact posture.
+    horizontal unit vector (world x, y) at the pre-impact posture; ``wall_yaw`` [rad]:
+    the turn from the robot's heading (toward its left) that squares the chest to the
+    hands' surface, None when that surface is level (a fall onto the ground).
     """
 
     joint: int
@@ -302,6 +307,7 @@ class TrunkAim:
     lower: float
     upper: float
     lateral: np.ndarray
+    wall_yaw: float | None = None
 
 
 def aimed_posture(q_init, aim: TrunkAim | None, com_velocity, config: ControllerConfig):
@@ -317,6 +323,11 @@ def aimed_posture(q_init, aim: TrunkAim | None, com_velocity, config: Controller
         return q_init
     v_lat = float(aim.lateral @ np.asarray(com_velocity, float)[:2])
     psi = np.clip(v_lat * config.aim_time_s / aim.radius_m, -config.aim_max_rad, config.aim_max_rad)
+    if aim.wall_yaw is not None:
+        # Never past the wall's line: on a wall yawed against the push, the push's own
+        # yaw already turns the chest toward it.
+        squared = psi + aim.wall_yaw
+        psi = np.clip(psi, min(0.0, squared), max(0.0, squared))
     q = np.array(q_init, float)
     lo, hi = aim.lower + AIM_LIMIT_MARGIN_RAD, aim.upper - AIM_LIMIT_MARGIN_RAD
     q[aim.joint] = np.clip(

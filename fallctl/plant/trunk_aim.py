@@ -15,20 +15,28 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import RevoluteJoint
 
 from fallctl.maths.controller import TrunkAim
+from fallctl.maths.surfaces import Surface
 from fallctl.model.index import RobotIndex
 from fallctl.model.spec import HANDS
 
 TRUNK_GROUP = "trunk"
 MAX_AXIS_TILT_DEG = 30.0
 MIN_LEVER_M = 0.05
+# A surface whose normal's horizontal part is below this is level: it has no yaw.
+LEVEL_TOLERANCE = 1e-6
 
 
-def trunk_aim(plant: MultibodyPlant, robot: RobotIndex, q) -> TrunkAim | None:
+def trunk_aim(
+    plant: MultibodyPlant, robot: RobotIndex, q, surfaces: dict[str, Surface] | None = None
+) -> TrunkAim | None:
     """The trunk's yaw joint, its reach to the hands and the robot's left, at posture ``q``.
 
-    ``q``: the plant's positions [rad, m] (the pre-impact state). None when no revolute
-    joint of the ``trunk`` group has its axis within ``MAX_AXIS_TILT_DEG`` of vertical, or
-    when the hands move less than ``MIN_LEVER_M`` sideways per radian of it.
+    ``q``: the plant's positions [rad, m] (the pre-impact state); ``surfaces``: the
+    scene's by name, of which the hands' (the robot file's ``surface`` of the first hand:
+    the wall) gives ``TrunkAim.wall_yaw`` by its normal (None if level or absent).
+    None when no revolute joint of the ``trunk`` group has its axis within
+    ``MAX_AXIS_TILT_DEG`` of vertical, or when the hands move less than ``MIN_LEVER_M``
+    sideways per radian of it.
     """
     context = plant.CreateDefaultContext()
     plant.SetPositions(context, np.asarray(q, float))
@@ -58,6 +66,12 @@ def trunk_aim(plant: MultibodyPlant, robot: RobotIndex, q) -> TrunkAim | None:
     lever = float(np.cross(axis, hands - origin)[:2] @ left)
     if abs(lever) < MIN_LEVER_M:  # the hands on the axis: turning it cannot aim them
         return None
+    wall_yaw = None
+    surface = (surfaces or {}).get(robot.spec.limb(HANDS[0]).surface)
+    if surface is not None and np.linalg.norm(surface.n[:2]) > LEVEL_TOLERANCE:
+        facing = -np.asarray(surface.n[:2], float)  # from the robot into the wall
+        forward = np.array([left[1], -left[0]])
+        wall_yaw = float(math.atan2(facing @ left, facing @ forward))
     return TrunkAim(
         joint=i,
         sign=float(np.sign(lever)),
@@ -65,4 +79,5 @@ def trunk_aim(plant: MultibodyPlant, robot: RobotIndex, q) -> TrunkAim | None:
         lower=float(joint.position_lower_limits()[0]),
         upper=float(joint.position_upper_limits()[0]),
         lateral=left,
+        wall_yaw=wall_yaw,
     )
