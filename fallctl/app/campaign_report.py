@@ -144,8 +144,8 @@ SIDEWAYS_SPEED = Severity(
     "plan (its horizontal tangent), which no normal force brakes: only friction does, "
     "while the robot must also stop rolling about its feet.",
 )
-# On the 200 falls of campaigns/wall_mc.yaml adaptive-mpc failed on none of the 114 with
-# no tipping impulse, on 9 of the 12 from 8 N m s on (fallctl.maths.tipping).
+# On the 200 falls of campaigns/wall_mc.yaml adaptive-mpc succeeded on all 121 under
+# 0.5 N m s of tipping impulse, 6 of the 12 from 8 N m s on (fallctl.maths.tipping).
 TIPPING_IMPULSE = Severity(
     "tipping_impulse_Nms",
     "tipping impulse",
