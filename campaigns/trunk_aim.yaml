@@ -12,7 +12,7 @@ sampler: sobol
 duration_s: 3.0
 variants:
   default: {}
-  off: {controller.aim_time_s: 0.0}
+  no_aim: {controller.aim_time_s: 0.0}
   aim_085: {controller.aim_time_s: 0.85}
 vary:
   push.force_N: {uniform: [150, 450]}
