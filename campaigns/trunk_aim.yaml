@@ -1,7 +1,7 @@
-# PRE's trunk aim (controller.aim_time_s, 0.38 s by default) against no aim and against
-# the 0.85 s that is best on these samples alone, on the samples of wall_mc.yaml
-# (adaptive-mpc); with robot: g1 and the G1's scene, or the distribution of
-# wall_wide.yaml, the same variants give the README's other rows ("Fall campaigns").
+# PRE's trunk aim (controller.aim_time_s, 0.38 s by default, with the wall clip) against
+# no aim, on the samples of wall_mc.yaml (adaptive-mpc); with robot: g1 and the G1's
+# scene, or the distribution of wall_wide.yaml, the same variants give the README's
+# other rows ("Fall campaigns").
 # fallctl campaign campaigns/trunk_aim.yaml [--samples N] [--out DIR] [--address HOST:PORT]
 name: trunk_aim
 base: wall_fall
@@ -13,7 +13,6 @@ duration_s: 3.0
 variants:
   default: {}
   no_aim: {controller.aim_time_s: 0.0}
-  aim_085: {controller.aim_time_s: 0.85}
 vary:
   push.force_N: {uniform: [150, 450]}
   push.duration_s: {uniform: [0.1, 0.2]}
