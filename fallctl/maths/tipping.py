@@ -43,6 +43,7 @@ def leading_edge(force_W, com_W, sole_corners_W, left_W) -> tuple[np.ndarray, np
     outward = (1.0 if np.asarray(force_W, float) @ left >= 0.0 else -1.0) * left
     corners = np.asarray(sole_corners_W, float).reshape(-1, 3)
     edge = corners[np.argmax((corners - np.asarray(com_W, float)) @ outward)]
+    # Rolling about a = z x outward moves the top of the robot along +outward.
     return edge, np.cross([0.0, 0.0, 1.0], outward)
 
 
@@ -52,20 +53,13 @@ def tipping_moment(force_W, point_W, com_W, mass, sole_corners_W, left_W) -> flo
     ``force_W`` (3,) [N] and ``point_W`` (3,) [m]: the push and where it acts;
     ``com_W`` (3,) [m] and ``mass`` [kg]: the robot's CoM and mass; ``sole_corners_W``
     (k, 3) [m]: both feet's sole corners; ``left_W`` (3,): the robot's left, a horizontal
-    unit vector. The pushed side is the sign of the force along ``left_W``; the edge runs
-    through the corner farthest that way from the CoM, along the robot's forward axis.
-    Negative when gravity holds the robot on both feet; -M g b for a push with no
-    sideways part (toward the robot's left by convention).
+    unit vector; the edge is :func:`leading_edge`'s. Negative when gravity holds the robot
+    on both feet; -M g b for a push with no sideways part (toward the robot's left by
+    convention).
     """
     f = np.asarray(force_W, float)
-    left = np.asarray(left_W, float)
-    side = 1.0 if f @ left >= 0.0 else -1.0
-    outward = side * left
-    corners = np.asarray(sole_corners_W, float).reshape(-1, 3)
     com = np.asarray(com_W, float)
-    edge = corners[np.argmax((corners - com) @ outward)]
-    # Rolling about a = z x outward moves the top of the robot along +outward.
-    axis = np.cross([0.0, 0.0, 1.0], outward)
+    edge, axis = leading_edge(f, com, sole_corners_W, left_W)
     push = np.cross(np.asarray(point_W, float) - edge, f)
     gravity = np.cross(com - edge, mass * GRAVITY_W)
     return float((push + gravity) @ axis)

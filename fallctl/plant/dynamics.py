@@ -81,6 +81,12 @@ def com_rows_from_base(
     return H_base_v / mass, np.asarray(Cv_base_v) / mass
 
 
+def robot_left(plant, robot: RobotIndex, context) -> np.ndarray:
+    """The robot's left (2,): its root body's y axis in the world, levelled and unit."""
+    R = plant.GetBodyByName(robot.spec.root).EvalPoseInWorld(context).rotation().matrix()
+    return R[:2, 1] / np.linalg.norm(R[:2, 1])
+
+
 def _floating_base(plant, root: str):
     """The robot's root body and the index in v of its angular velocity w_WB.
 

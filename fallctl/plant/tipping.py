@@ -11,6 +11,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from fallctl.maths.tipping import tipping_impulse, tipping_moment
 from fallctl.model.index import RobotIndex
 from fallctl.model.spec import FEET
+from fallctl.plant.dynamics import PlantDynamics, robot_left
 
 
 def tipping_terms(plant: MultibodyPlant, robot: RobotIndex, q, push) -> dict:
@@ -20,23 +21,16 @@ def tipping_terms(plant: MultibodyPlant, robot: RobotIndex, q, push) -> dict:
     [rad, m] (the initial state). The sole corners are the feet's contact patches (the
     robot file's ``patch_size``) and the robot's left is its root body's y axis, levelled.
     """
-    context = plant.CreateDefaultContext()
-    plant.SetPositions(context, np.asarray(q, float))
-    corners = []
-    for f in FEET:
-        limb = robot.spec.limb(f)
-        X = plant.GetFrameByName(limb.ee_frame).CalcPoseInWorld(context)
-        corners.append((X.rotation().matrix() @ limb.patch_corners().T).T + X.translation())
-    R_root = plant.GetBodyByName(robot.spec.root).EvalPoseInWorld(context).rotation().matrix()
-    left = np.array([R_root[0, 1], R_root[1, 1], 0.0])
-    X_push = plant.get_body(push.body_index).EvalPoseInWorld(context)
+    dynamics = PlantDynamics(plant, robot, limbs=FEET)
+    snap = dynamics.snapshot(np.asarray(q, float), np.zeros(plant.num_velocities()))
+    X_push = plant.get_body(push.body_index).EvalPoseInWorld(dynamics.context)
     return {
         "force_W": push.f_W,
         "point_W": X_push @ push.p_BQ,
-        "com_W": plant.CalcCenterOfMassPositionInWorld(context),
-        "mass": plant.CalcTotalMass(context),
-        "sole_corners_W": np.vstack(corners),
-        "left_W": left / np.linalg.norm(left),
+        "com_W": snap.com,
+        "mass": snap.mass,
+        "sole_corners_W": np.vstack([snap.p_corners[f] for f in FEET]),
+        "left_W": np.append(robot_left(plant, robot, dynamics.context), 0.0),
     }
 
 

@@ -18,6 +18,7 @@ from fallctl.maths.controller import TrunkAim
 from fallctl.maths.surfaces import Surface
 from fallctl.model.index import RobotIndex
 from fallctl.model.spec import HANDS
+from fallctl.plant.dynamics import robot_left
 
 TRUNK_GROUP = "trunk"
 MAX_AXIS_TILT_DEG = 30.0
@@ -60,8 +61,7 @@ def trunk_aim(
         ],
         axis=0,
     )
-    base = plant.GetBodyByName(robot.spec.root).EvalPoseInWorld(context).rotation().matrix()
-    left = base[:2, 1] / np.linalg.norm(base[:2, 1])
+    left = robot_left(plant, robot, context)
     # The hands' velocity along the robot's left per unit joint rate: its lever arm.
     lever = float(np.cross(axis, hands - origin)[:2] @ left)
     if abs(lever) < MIN_LEVER_M:  # the hands on the axis: turning it cannot aim them
