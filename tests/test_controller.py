@@ -190,6 +190,54 @@ def test_rest_is_a_set_point_with_the_rest_posture():
         assert plan.tasks.posture_kp == CFG.posture_kp_pre
 
 
+def test_the_slide_weight_is_on_the_com_task_of_track_and_rest_only():
+    """ControllerConfig.com_slide_factor reaches the phases with a CoM task, along the
+    axis given; no axis (a level surface) or a factor of 1 leaves the paper's task."""
+    axis = np.array([0.0, 1.0, 0.0])
+    for phase in (PRE, IMPACT, TRACK, REST):
+        slide = phase_tasks(
+            phase,
+            CFG,
+            q_init=Q_INIT,
+            q_impact=Q_IMPACT,
+            com_now=S_NOW,
+            com_ref=PLAN_REF,
+            rest=ANCHOR,
+            slide_axis=axis,
+        ).tasks.com_slide
+        if phase in (TRACK, REST):
+            np.testing.assert_array_equal(slide[0], axis)
+            assert slide[1] == CFG.com_slide_factor > 1.0
+        else:
+            assert slide is None
+    paper = dataclasses.replace(CFG, com_slide_factor=1.0)
+    for cfg, given in ((CFG, None), (paper, axis)):
+        plan = phase_tasks(
+            TRACK, cfg, q_init=Q_INIT, q_impact=Q_IMPACT, com_now=S_NOW, slide_axis=given
+        )
+        assert plan.tasks.com_slide is None
+
+
+@pytest.mark.parametrize("yaw_deg, angle_deg", [(0.0, 10.0), (12.0, 20.0), (-9.0, 0.0)])
+def test_the_slide_axis_is_the_wall_s_horizontal_line_and_a_floor_has_none(yaw_deg, angle_deg):
+    """slide_axis: unit, horizontal, in the wall's plane, along the wall's yaw (the
+    wall of fallctl.plant.scene, built from its yaw and inclination independently)."""
+    from fallctl.app.variants import apply_variant
+    from fallctl.config import load_scenario
+    from fallctl.maths.surfaces import ground_surface, slide_axis
+    from fallctl.plant.scene import wall_surface
+
+    wall = wall_surface(
+        apply_variant(load_scenario(), {"wall.yaw_deg": yaw_deg, "wall.angle_deg": angle_deg})
+    )
+    t = slide_axis(wall)
+    psi = np.radians(yaw_deg)
+    assert np.linalg.norm(t) == pytest.approx(1.0, abs=1e-12)
+    assert abs(t[2]) < 1e-12 and abs(t @ wall.n) < 1e-12
+    assert abs(t @ np.array([-np.sin(psi), np.cos(psi), 0.0])) == pytest.approx(1.0, abs=1e-12)
+    assert slide_axis(ground_surface()) is None and slide_axis(None) is None
+
+
 TAU_MAX = np.array([100.0, 50.0, 20.0, 10.0])
 COMPLIANT = np.array([True, True, False, False])
 STANDARD = (np.full(4, 1000.0), np.full(4, 30.0))

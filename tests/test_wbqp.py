@@ -295,3 +295,31 @@ def test_reach_task_drives_a_lifted_foot_toward_its_target(setup):
         normal[name] = accel.reshape(4, 3)[:, 2].mean()
     assert residual["with"] < 0.5 * residual["without"]
     assert normal["with"] < normal["without"]
+
+
+def test_the_slide_weight_brakes_along_the_wall_first_and_factor_1_is_the_paper_task(
+    setup, wall_impact
+):
+    """At the wall impact, TRACK-like (adaptive), the CoM task braking sdot to zero:
+    weighting it along the wall's horizontal line (ControllerConfig.com_slide_factor)
+    never lets that residual grow as the factor grows and at 25 halves it at least;
+    factor 1 is the unweighted task itself."""
+    from fallctl.maths.surfaces import slide_axis
+
+    _, snap, _ = setup[:3]
+    wall = wall_impact[2]["wall"]
+    t = slide_axis(wall)
+    assert abs(t[2]) < 1e-12 and abs(t @ wall.n) < 1e-12 and abs(np.linalg.norm(t) - 1) < 1e-12
+    cfg = setup[2].config
+    a_com = -cfg.com_kd * snap.com_velocity - snap.Jdot_v_com  # s_ref = s, sdot_ref = 0
+
+    def along_wall(factor):
+        r, _, _, _ = solve(setup, True, com_slide=None if factor is None else (t, factor))
+        assert r.success, r.status
+        return abs(t @ (snap.J_com @ r.qddot - a_com)), r.qddot
+
+    residual = {f: along_wall(f) for f in (None, 1.0, 2.0, 5.0, 25.0)}
+    np.testing.assert_allclose(residual[1.0][1], residual[None][1], atol=1e-9)
+    chain = [residual[f][0] for f in (1.0, 2.0, 5.0, 25.0)]
+    assert np.all(np.diff(chain) <= 1e-6 * np.array(chain[:-1]) + 1e-9), chain
+    assert chain[-1] < 0.5 * chain[0], chain

@@ -83,7 +83,8 @@ def test_eliminated_dynamics_satisfy_the_dynamics_rows():
 
 
 def test_cost_is_the_sum_of_the_task_residuals():
-    """0.5 x'Qx + b'x equals the directly evaluated task sum, up to one constant."""
+    """0.5 x'Qx + b'x equals the directly evaluated task sum, up to one constant (the CoM
+    task weighted 4x along a slide direction among them)."""
     H, c, points = _random_system()
     jv = np.array([2, 3, 4])
     layout = VariableLayout(8, np.arange(3), np.zeros(0, int))
@@ -95,7 +96,14 @@ def test_cost_is_the_sum_of_the_task_residuals():
     J_com, Jd_com, s = RNG.normal(size=(3, 5)), RNG.normal(size=3), RNG.normal(size=3)
     q, v, q_ref = RNG.normal(size=3), RNG.normal(size=3), RNG.normal(size=3)
     J_reach, a_reach = RNG.normal(size=(6, 5)), RNG.normal(size=6)
-    tasks = Tasks(com=(s + 0.1, np.zeros(3), np.zeros(3)), q_ref=q_ref, reach=(J_reach, a_reach))
+    t_slide = RNG.normal(size=3)
+    t_slide /= np.linalg.norm(t_slide)
+    tasks = Tasks(
+        com=(s + 0.1, np.zeros(3), np.zeros(3)),
+        q_ref=q_ref,
+        reach=(J_reach, a_reach),
+        com_slide=(t_slide, 4.0),
+    )
     W, r = acceleration_tasks(cfg, tasks, 5, jv, q, v, points, (s, np.zeros(3), J_com, Jd_com))
     Q, b = quadratic_cost(A, a0, W, r)
 
@@ -104,6 +112,7 @@ def test_cost_is_the_sum_of_the_task_residuals():
         a_com = cfg.com_kp * 0.1 - cfg.com_kd * 0 - Jd_com
         a_post = cfg.posture_kp * (q_ref - q) - cfg.posture_kd * v
         total = cfg.w_qddot * qdd @ qdd + cfg.w_com * np.sum((J_com @ qdd - a_com) ** 2)
+        total += cfg.w_com * 3.0 * (t_slide @ (J_com @ qdd - a_com)) ** 2  # 4x along t
         total += cfg.w_posture * np.sum((qdd[jv] - a_post) ** 2)
         total += cfg.w_reach * np.sum((J_reach @ qdd - a_reach) ** 2)
         for p in points:

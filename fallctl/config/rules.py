@@ -34,7 +34,8 @@ DERIVED_KEYS = {
 }
 
 # Keys whose value must be > 0 (durations [s], periods [s], speeds [m/s], stiffnesses
-# [N/m], the friction coefficient, the wall's size [m], the PD rules' errors [rad]).
+# [N/m], the friction coefficient, the wall's size [m], the PD rules' errors [rad], the
+# CoM task's slide factor).
 POSITIVE_KEYS = (
     "duration_s",
     "control_period_s",
@@ -55,6 +56,7 @@ POSITIVE_KEYS = (
     "pd.saturation_error_rad",
     "pd.damping_ratio",
     "pd.low_saturation_error_rad",
+    "controller.com_slide_factor",
 )
 # Keys whose value must be >= 0 (None: not set).
 NON_NEGATIVE_KEYS = (

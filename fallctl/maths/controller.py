@@ -44,6 +44,8 @@ PHASES = ("pre", "impact", "track", "rest")
 # is 0.67 rad per m/s of sideways CoM speed on the HRP-4-class robot (the docstring's).
 AIM_TIME_S = 0.38
 AIM_MAX_RAD = 0.6
+# The CoM task's weight along a wall's horizontal line, in units of w_com (ControllerConfig).
+COM_SLIDE_FACTOR = 5.0
 # Room left to the trunk yaw joint's limits [rad]: the stiff servo never drives it onto them.
 AIM_LIMIT_MARGIN_RAD = 0.02
 
@@ -92,6 +94,24 @@ class ControllerConfig:
     limits, largest 3.26x: the QP then trades the sticking contacts for the CoM). 50, the
     middle of the plateau both robots share, is the default. Within the torque limits at 50:
     200 and 168 (200 and 172 at 10).
+    ``com_slide_factor``: fallctl's extension of eq. 1's CoM task, beyond the paper (whose
+    task weighs every direction alike): in TRACK and REST its component along the hands'
+    surface, on the horizontal line of a wall (:func:`fallctl.maths.surfaces.slide_axis`),
+    is weighted ``com_slide_factor`` times ``w_com`` (1: alike; a level surface, a ground
+    fall, has no such line). Why: leaning on a wall, the CoM's motion into the wall and
+    down is stopped by the contacts themselves, but along the wall only friction stops
+    it. Once the impact's normal forces have passed, the FDQP's wedge bound leaves the
+    plan no braking capacity there (k = 0) while the plan still asks 4-9 m/s^2 along the
+    wall; eq. 1's least squares trades that against the task's other two directions and
+    the posture, and a slide left at 0.2-0.4 m/s rolls the robot over its leading foot.
+    In sample s0110 of campaigns/wall_mc.yaml (413 N, 12 deg off the wall's normal) the
+    CoM still slid along the wall at 0.26 m/s 0.26 s after the impact and at 0.17 m/s
+    0.46 s after it, and the robot rolled off its leading foot and struck the trunk; at
+    a factor of 5 those were 0.16 and -0.01 m/s, and it was at rest 0.76 s after the
+    impact. On the 200 falls of campaigns/wall_mc.yaml (adaptive-mpc) a factor of 5
+    (the default) against 1: at rest with no trunk or head strike 194 against 189 (5
+    gained, none lost), all 200 within 1.1x the torque limits either way; on the G1's
+    200 of campaigns/g1_wall_mc.yaml, never used to choose it, 151 against 148 at rest.
     ``aim_time_s`` [s] and ``aim_max_rad`` [rad]: fallctl's pre-impact trunk aim, beyond
     the paper (which takes the pre-impact posture as given): in PRE the trunk's yaw joint
     turns toward the CoM's sideways motion, psi = v_lat aim_time_s / r, capped at
@@ -203,6 +223,7 @@ class ControllerConfig:
     reach_limbs: tuple[str, ...] = LIMB_NAMES
     rest_band_s: float | None = 0.02
     rest_velocity_band: float = 0.3
+    com_slide_factor: float = COM_SLIDE_FACTOR
     aim_time_s: float = AIM_TIME_S
     aim_max_rad: float = AIM_MAX_RAD
 
@@ -359,6 +380,7 @@ def phase_tasks(
     com_now,
     com_ref=None,
     rest: RestAnchor | None = None,
+    slide_axis=None,
 ) -> PhaseTasks:
     """The task table of eq. 1 per phase (section VI).
 
@@ -381,6 +403,10 @@ def phase_tasks(
         The anchor of REST (its posture is REST's reference; its CoM the set-point
         without a planner). Required in REST: :func:`rest_anchor` latches it on the
         first REST tick, before the tasks are made.
+    slide_axis : array_like, shape (3,), or None
+        The unit horizontal direction along the hands' surface
+        (:func:`fallctl.maths.surfaces.slide_axis`), None for a level one: TRACK's and
+        REST's CoM task weighs it ``com_slide_factor`` times more.
 
     Returns
     -------
@@ -393,7 +419,8 @@ def phase_tasks(
         and the reach task on the limbs off their surfaces when ``wbqp.w_reach`` > 0.
         REST: standard QP, CoM set-point, posture of the rest anchor at
         ``w_posture_rest`` with the PRE posture gains. TRACK and REST add the
-        angular-momentum damping task (L_ref = 0) when ``config.angular_momentum``.
+        angular-momentum damping task (L_ref = 0) when ``config.angular_momentum``, and
+        weigh the CoM task ``com_slide_factor`` times more along ``slide_axis``.
     """
     if phase == PRE:
         return PhaseTasks(
@@ -420,12 +447,19 @@ def phase_tasks(
             ),
             adaptive=True,
         )
+    slide = _com_slide(config, slide_axis)
     if phase == TRACK:
-        return _track_tasks(config, q_impact, com_now, com_ref)
-    return _rest_tasks(config, rest, com_ref)
+        return _track_tasks(config, q_impact, com_now, com_ref, slide)
+    return _rest_tasks(config, rest, com_ref, slide)
 
 
-def _track_tasks(config: ControllerConfig, q_impact, com_now, com_ref) -> PhaseTasks:
+def _com_slide(config: ControllerConfig, slide_axis):
+    if slide_axis is None or config.com_slide_factor == 1.0:
+        return None
+    return np.asarray(slide_axis, float), float(config.com_slide_factor)
+
+
+def _track_tasks(config: ControllerConfig, q_impact, com_now, com_ref, slide) -> PhaseTasks:
     zero3 = np.zeros(3)
     com_task = tuple(com_ref) if com_ref is not None else (com_now, zero3, zero3)
     return PhaseTasks(
@@ -436,13 +470,14 @@ def _track_tasks(config: ControllerConfig, q_impact, com_now, com_ref) -> PhaseT
             w_posture=config.w_posture_track,
             w_gain=config.w_gain,
             L_ref=np.zeros(3) if config.angular_momentum else None,
+            com_slide=slide,
         ),
         adaptive=True,
         reach=config.wbqp.w_reach > 0.0,
     )
 
 
-def _rest_tasks(config: ControllerConfig, rest: RestAnchor, com_ref) -> PhaseTasks:
+def _rest_tasks(config: ControllerConfig, rest: RestAnchor, com_ref, slide) -> PhaseTasks:
     zero3 = np.zeros(3)
     target = com_ref[0] if com_ref is not None else rest.s
     return PhaseTasks(
@@ -454,6 +489,7 @@ def _rest_tasks(config: ControllerConfig, rest: RestAnchor, com_ref) -> PhaseTas
             posture_kp=config.posture_kp_pre,
             posture_kd=config.posture_kd_pre,
             L_ref=np.zeros(3) if config.angular_momentum else None,
+            com_slide=slide,
         ),
         adaptive=False,
     )

@@ -6,6 +6,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+# A surface whose normal's horizontal part is below this is level: it has no yaw and no
+# horizontal line along it.
+LEVEL_TOLERANCE = 1e-6
+
 
 @dataclass(frozen=True)
 class Surface:
@@ -24,6 +28,20 @@ class Surface:
     def signed_distance(self, p: np.ndarray) -> np.ndarray:
         """Signed distance [m] of points ``p`` (..., 3) to the surface, > 0 on the robot side."""
         return (np.asarray(p) - self.p0) @ self.n
+
+
+def slide_axis(surface: Surface | None) -> np.ndarray | None:
+    """The unit horizontal direction along ``surface`` (3,), or None if it is level or absent.
+
+    z x n normalised: the line along which a CoM leaning on a wall can slide with nothing
+    but friction to stop it (the CoM task's slide weight, ``ControllerConfig``). Its sign
+    is arbitrary; only the line is used.
+    """
+    if surface is None:
+        return None
+    along = np.cross([0.0, 0.0, 1.0], np.asarray(surface.n, float))
+    norm = float(np.linalg.norm(along))
+    return along / norm if norm > LEVEL_TOLERANCE else None
 
 
 def ground_surface() -> Surface:

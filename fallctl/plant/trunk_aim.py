@@ -15,7 +15,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import RevoluteJoint
 
 from fallctl.maths.controller import TrunkAim
-from fallctl.maths.surfaces import Surface
+from fallctl.maths.surfaces import LEVEL_TOLERANCE, Surface
 from fallctl.model.index import RobotIndex
 from fallctl.model.spec import HANDS
 from fallctl.plant.dynamics import robot_left
@@ -23,8 +23,6 @@ from fallctl.plant.dynamics import robot_left
 TRUNK_GROUP = "trunk"
 MAX_AXIS_TILT_DEG = 30.0
 MIN_LEVER_M = 0.05
-# A surface whose normal's horizontal part is below this is level: it has no yaw.
-LEVEL_TOLERANCE = 1e-6
 
 
 def trunk_aim(

@@ -40,6 +40,7 @@ from fallctl.maths.controller import (
 )
 from fallctl.maths.lmpc.recombine import slow_since, stopping_rule
 from fallctl.maths.planner import nearest_surfaces
+from fallctl.maths.surfaces import slide_axis
 from fallctl.maths.wbqp.impact_band import landing_floor
 from fallctl.maths.wbqp.qp import ContactPoint, WholeBodyQP
 from fallctl.maths.wbqp.reach import reach_task
@@ -129,6 +130,8 @@ class WholeBodyController(LeafSystem):
         )
         self._q_init = np.asarray(q_init, float)
         self._trunk_aim = trunk_aim
+        # The hands' surface is the robot file's; its line is fixed for the run.
+        self._slide_axis = slide_axis(surfaces.get(robot.spec.limb(HANDS[0]).surface))
         zeros = np.zeros(n)
         K0, B0 = standard_gains if standard_gains is not None else (zeros, zeros)
         self._K_fixed, self._B_fixed = K0, B0
@@ -254,6 +257,7 @@ class WholeBodyController(LeafSystem):
             com_now=snap.com,
             com_ref=com_ref,
             rest=rest,
+            slide_axis=self._slide_axis,
         )
         result = self._solve(context, snap, q, v, plan, q_impact)
         choice = servo_choice(

@@ -148,7 +148,8 @@ def acceleration_tasks(cfg, tasks: Tasks, nv, joint_v_index, q, qdot, points, co
 
     The regulariser w_qddot |qddot|^2; the CoM task (``tasks.com`` and ``com`` = (s [m],
     sdot [m/s], J_com, Jdot_v_com, and for the angular-momentum task L, A_L, Adot_L v)),
-    a_t = sddot_ref + kp (s_ref - s) + kd (sdot_ref - sdot) - Jdot_v_com; the centroidal
+    a_t = sddot_ref + kp (s_ref - s) + kd (sdot_ref - sdot) - Jdot_v_com, weighted
+    ``factor`` times more along t when ``tasks.com_slide`` = (t, factor); the centroidal
     angular-momentum task when ``tasks.L_ref`` is set (:func:`angular_momentum_task`); the
     posture task over the joints, a_t = kp (q_ref - q) - kd qdot; the reach task
     (``tasks.reach``, weight ``cfg.w_reach``, :mod:`fallctl.maths.wbqp.reach`); one sticking task
@@ -164,6 +165,12 @@ def acceleration_tasks(cfg, tasks: Tasks, nv, joint_v_index, q, qdot, points, co
         a_com = sddot_ref + cfg.com_kp * (s_ref - s) + cfg.com_kd * (sdot_ref - sdot) - Jdot_v_com
         W += w * J_com.T @ J_com
         r += w * J_com.T @ a_com
+        if tasks.com_slide is not None:
+            # w |J qddot - a|^2 + w (factor - 1) |t^T (J qddot - a)|^2: factor w along t.
+            t_dir, factor = tasks.com_slide
+            J_t = t_dir @ J_com
+            W += w * (factor - 1.0) * np.outer(J_t, J_t)
+            r += w * (factor - 1.0) * J_t * float(t_dir @ a_com)
     if tasks.L_ref is not None:
         if com is None or len(com) < 7 or com[6] is None:
             raise WbqpInputError(

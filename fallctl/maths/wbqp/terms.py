@@ -37,7 +37,10 @@ class Tasks:
     ``servo_band_floor`` (n,) [rad/s] over the joints raises it joint by joint (a landing
     limb's band, :mod:`fallctl.maths.wbqp.impact_band`), None for none; ``reach``:
     (J (m, nv), a (m,) [m/s^2]) of the reach task on the patch corners of the limbs off
-    their surfaces (fallctl's extension, :mod:`fallctl.maths.wbqp.reach`), None for none.
+    their surfaces (fallctl's extension, :mod:`fallctl.maths.wbqp.reach`), None for none;
+    ``com_slide``: (t (3,), factor) weights the CoM task's component along the unit
+    direction t by ``factor`` times the task's weight, the other two by the weight
+    (fallctl's extension, ``ControllerConfig.com_slide_factor``), None: alike.
     """
 
     com: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
@@ -52,6 +55,7 @@ class Tasks:
     servo_velocity_jump: float | None = None
     servo_band_floor: np.ndarray | None = None
     reach: tuple[np.ndarray, np.ndarray] | None = None
+    com_slide: tuple[np.ndarray, float] | None = None
 
 
 @dataclass(frozen=True)
