@@ -40,7 +40,7 @@ from fallctl.maths.polytope.force_map import DEFAULT_MAX_CONDITION, LimbForceMap
 from fallctl.maths.polytope.limb import LimbPolytope, limb_polytope
 from fallctl.maths.polytope.limb_batch import limb_polytopes
 from fallctl.maths.snapshot import DynamicsSnapshot
-from fallctl.maths.surfaces import Surface
+from fallctl.maths.surfaces import Surface, horizontal_tangent
 from fallctl.model.index import RobotIndex
 from fallctl.model.spec import LIMB_NAMES
 from fallctl.model.world import GRAVITY_W as GRAVITY
@@ -381,7 +381,7 @@ def braking_distance(sdot0, k: float) -> float | None:
 
 
 def sideways_speed(sdot0, normal) -> float | None:
-    """CoM speed [m/s] along a surface's horizontal tangent, |sdot0 . t|, t = n x e_z / |n x e_z|.
+    """CoM speed [m/s] along a horizontal tangent t (:func:`horizontal_tangent`): |sdot0 . t|.
 
     For a wall (normal ``n`` (3,) toward the robot) the sideways part of the fall, which
     no normal force brakes: only friction at the hands and the feet does, and a robot on
@@ -392,12 +392,8 @@ def sideways_speed(sdot0, normal) -> float | None:
     strikes came from 0.2 m/s on (median 0.40 m/s where it failed, 0.11 where it held).
     None for a horizontal surface (the floor).
     """
-    n = np.asarray(normal, float)
-    t = np.cross(n, [0.0, 0.0, 1.0])
-    length = float(np.linalg.norm(t))
-    if length < 1e-6:
-        return None
-    return abs(float(np.dot(sdot0, t))) / length
+    t = horizontal_tangent(normal)
+    return None if t is None else abs(float(np.dot(sdot0, t)))
 
 
 def period_stats(stem: str, times_s, period_s: float, cpu_times_s=None) -> dict:

@@ -30,18 +30,21 @@ class Surface:
         return (np.asarray(p) - self.p0) @ self.n
 
 
+def horizontal_tangent(normal) -> np.ndarray | None:
+    """The unit horizontal tangent z x n / |z x n| (3,) of a surface of normal n; None: level."""
+    along = np.cross([0.0, 0.0, 1.0], np.asarray(normal, float))
+    norm = float(np.linalg.norm(along))
+    return along / norm if norm > LEVEL_TOLERANCE else None
+
+
 def slide_axis(surface: Surface | None) -> np.ndarray | None:
     """The unit horizontal direction along ``surface`` (3,), or None if it is level or absent.
 
-    z x n normalised: the line along which a CoM leaning on a wall can slide with nothing
-    but friction to stop it (the CoM task's slide weight, ``ControllerConfig``). Its sign
-    is arbitrary; only the line is used.
+    The line along which a CoM leaning on a wall can slide with nothing but friction to
+    stop it (the CoM task's slide weight, ``ControllerConfig``). Its sign is arbitrary;
+    only the line is used.
     """
-    if surface is None:
-        return None
-    along = np.cross([0.0, 0.0, 1.0], np.asarray(surface.n, float))
-    norm = float(np.linalg.norm(along))
-    return along / norm if norm > LEVEL_TOLERANCE else None
+    return None if surface is None else horizontal_tangent(surface.n)
 
 
 def ground_surface() -> Surface:
