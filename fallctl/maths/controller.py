@@ -110,8 +110,9 @@ class ControllerConfig:
     a factor of 5 those were 0.16 and -0.01 m/s, and it was at rest 0.76 s after the
     impact. On the 200 falls of campaigns/wall_mc.yaml (adaptive-mpc) a factor of 5
     (the default) against 1: at rest with no trunk or head strike 194 against 189 (5
-    gained, none lost), all 200 within 1.1x the torque limits either way; on the G1's
-    200 of campaigns/g1_wall_mc.yaml, never used to choose it, 151 against 148 at rest.
+    gained, none lost), all 200 within the torque limits either way (factors 2 and 10:
+    192 and 194); on sets never used to choose it, the 100 of campaigns/wall_wide.yaml
+    89 against 87 and the G1's 200 of campaigns/g1_wall_mc.yaml 151 against 148.
     ``aim_time_s`` [s] and ``aim_max_rad`` [rad]: fallctl's pre-impact trunk aim, beyond
     the paper (which takes the pre-impact posture as given): in PRE the trunk's yaw joint
     turns toward the CoM's sideways motion, psi = v_lat aim_time_s / r, capped at
