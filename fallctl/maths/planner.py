@@ -387,9 +387,11 @@ def sideways_speed(sdot0, normal) -> float | None:
     no normal force brakes: only friction at the hands and the feet does, and a robot on
     one foot must also stop rolling about it. A severity measure beside
     :func:`braking_distance` (fallctl's; the paper's fall has none): on the 200 falls of
-    campaigns/wall_mc.yaml (seed 1) adaptive-mpc came to rest without a trunk or head
-    strike in 167 of the 176 falls under 0.3 m/s and in 5 of the 24 above; 23 of its 27
-    strikes came from 0.2 m/s on (median 0.40 m/s where it failed, 0.11 where it held).
+    campaigns/wall_mc.yaml (seed 1), on an early tree with 27 strikes, adaptive-mpc came
+    to rest without a trunk or head strike in 167 of the 176 falls under 0.3 m/s and in 5
+    of the 24 above; 23 of its 27 strikes came from 0.2 m/s on. With PRE's trunk aim and
+    the CoM task's slide weight (7f26ab4) 194 of the 200 hold, 9 of them faster than 0.4
+    m/s at the first plan and none faster than 0.56; 5 of the 6 strikes slide at 0.55-1.04.
     None for a horizontal surface (the floor).
     """
     t = horizontal_tangent(normal)
