@@ -145,7 +145,8 @@ SIDEWAYS_SPEED = Severity(
     "while the robot must also stop rolling about its feet.",
 )
 # On the 200 falls of campaigns/wall_mc.yaml adaptive-mpc succeeded on all 121 under
-# 0.5 N m s of tipping impulse, 6 of the 12 from 8 N m s on (fallctl.maths.tipping).
+# 0.5 N m s of tipping impulse, and on 6 of the 12 from 8 N m s on with PRE's trunk aim
+# (3815487), 9 of the 12 with the CoM task's slide weight too (7f26ab4; fallctl.maths.tipping).
 TIPPING_IMPULSE = Severity(
     "tipping_impulse_Nms",
     "tipping impulse",

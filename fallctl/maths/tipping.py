@@ -19,7 +19,8 @@ Why it is a column: the falls that fail are those the push rolls onto one foot
 campaigns/wall_mc.yaml (HRP-4 class: M = 39.05 kg, the push 1.21 m above the floor, the
 CoM 0.13 m inside the leading sole's outer edge, so a sideways part of 41 N tips it)
 adaptive-mpc without PRE's trunk aim failed on none of the 114 falls with Pi = 0 and on
-9 of the 12 from 8 N m s on (6 of the 12 with the aim, the default); on
+9 of the 12 from 8 N m s on (6 of the 12 with the aim, 3 of the 12 with the aim and
+the CoM task's slide weight, the defaults since 7f26ab4); on
 campaigns/wall_wide.yaml's 100 (its default arm) on 1 of 53 with Pi = 0 and all 11 from
 8 N m s on.
 """

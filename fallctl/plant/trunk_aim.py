@@ -15,7 +15,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import RevoluteJoint
 
 from fallctl.maths.controller import TrunkAim
-from fallctl.maths.surfaces import LEVEL_TOLERANCE, Surface
+from fallctl.maths.surfaces import Surface, slide_axis
 from fallctl.model.index import RobotIndex
 from fallctl.model.spec import HANDS
 from fallctl.plant.dynamics import robot_left
@@ -66,7 +66,7 @@ def trunk_aim(
         return None
     wall_yaw = None
     surface = (surfaces or {}).get(robot.spec.limb(HANDS[0]).surface)
-    if surface is not None and np.linalg.norm(surface.n[:2]) > LEVEL_TOLERANCE:
+    if slide_axis(surface) is not None:  # a wall, not level
         facing = -np.asarray(surface.n[:2], float)  # from the robot into the wall
         forward = np.array([left[1], -left[0]])
         wall_yaw = float(math.atan2(facing @ left, facing @ forward))
